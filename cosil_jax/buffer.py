@@ -1,0 +1,87 @@
+"""An on-device ring of whole episodes, written one step at a time by the collector.
+
+Each running env owns a slot; step t writes row t (o_t, s_t, mu_t, a_t, r_t, d_t) and
+row t+1 (o_{t+1}, s_{t+1}, mu_{t+1}), so a finished episode of n transitions holds n+1
+observations. A slot's `length` is 0 until its episode finishes, so unfinished or
+recycled slots are never sampled; rows past `length` are stale and masked by users.
+"""
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+from cosil_jax.losses import Batch
+
+
+class EpisodeBuffer(NamedTuple):
+    obs: jax.Array  # [N, T+1, O]
+    state: jax.Array  # [N, T+1, S]  privileged state s_t
+    expert_action: jax.Array  # [N, T+1, A]
+    action: jax.Array  # [N, T+1, A]
+    reward: jax.Array  # [N, T+1]
+    terminal: jax.Array  # [N, T+1]
+    length: jax.Array  # [N] transitions of a finished episode, 0 otherwise
+    next_slot: jax.Array  # [] where the next episode starts (mod N)
+
+
+def init_buffer(capacity: int, max_episode_steps: int, obs_size: int, state_size: int, action_size: int):
+    rows = max_episode_steps + 1
+    return EpisodeBuffer(
+        obs=jnp.zeros((capacity, rows, obs_size)),
+        state=jnp.zeros((capacity, rows, state_size)),
+        expert_action=jnp.zeros((capacity, rows, action_size)),
+        action=jnp.zeros((capacity, rows, action_size)),
+        reward=jnp.zeros((capacity, rows)),
+        terminal=jnp.zeros((capacity, rows)),
+        length=jnp.zeros((capacity,), jnp.int32),
+        next_slot=jnp.zeros((), jnp.int32),
+    )
+
+
+def capacity_for(buffer_size: int, max_episode_steps: int) -> int:
+    """Episodes that fit into a budget of `buffer_size` transitions."""
+    return buffer_size // max_episode_steps
+
+
+def write_step(buf: EpisodeBuffer, slot, t, obs, state, expert, action, reward, terminal,
+               next_obs, next_state, next_expert) -> EpisodeBuffer:
+    """Writes one step of every env ([E] slots at [E] times)."""
+    return buf._replace(
+        obs=buf.obs.at[slot, t].set(obs).at[slot, t + 1].set(next_obs),
+        state=buf.state.at[slot, t].set(state).at[slot, t + 1].set(next_state),
+        expert_action=buf.expert_action.at[slot, t].set(expert).at[slot, t + 1].set(next_expert),
+        action=buf.action.at[slot, t].set(action),
+        reward=buf.reward.at[slot, t].set(reward),
+        terminal=buf.terminal.at[slot, t].set(terminal),
+    )
+
+
+def finish_episodes(buf: EpisodeBuffer, slot, length, done):
+    """Marks the slots of envs whose episode ended as sampleable and gives them new slots.
+
+    Returns (buffer, slots) with the new slot of each env that is done.
+    """
+    capacity = buf.length.shape[0]
+    lengths = buf.length.at[slot].set(jnp.where(done, length, buf.length[slot]))
+    rank = jnp.cumsum(done) - 1
+    new_slot = (buf.next_slot + rank) % capacity
+    # A recycled slot stops being sampleable until its new episode finishes; envs that
+    # are not done point out of range so that their write is dropped.
+    lengths = lengths.at[jnp.where(done, new_slot, capacity)].set(0, mode="drop")
+    buf = buf._replace(length=lengths, next_slot=(buf.next_slot + jnp.sum(done)) % capacity)
+    return buf, jnp.where(done, new_slot, slot)
+
+
+def sample_episodes(buf: EpisodeBuffer, key: jax.Array, batch_size: int) -> Batch:
+    """Uniformly samples finished episodes with replacement, batch-major ([B, T+1, ...])."""
+    valid = (buf.length > 0).astype(jnp.float32)
+    idx = jax.random.choice(key, valid.shape[0], (batch_size,), p=valid / jnp.sum(valid))
+    return Batch(
+        obs=buf.obs[idx],
+        state=buf.state[idx],
+        action=buf.action[idx],
+        reward=buf.reward[idx],
+        terminal=buf.terminal[idx],
+        expert_action=buf.expert_action[idx],
+        length=buf.length[idx],
+    )

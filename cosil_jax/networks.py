@@ -1,0 +1,187 @@
+"""Networks of SPEC 4: per-step encoders, a recurrent core, policy and twin-Q heads.
+
+Sequences are time-major, [T, B, ...]. The actor and the critic each own a recurrent
+encoder whose input at step t is (previous action, current observation).
+"""
+from typing import Any, NamedTuple, Sequence
+
+import flax.linen as nn
+import jax
+import jax.numpy as jnp
+from jax import lax
+
+from cosil_jax.config import NetworkConfig
+from cosil_jax.gru import gru_scan
+
+LOG_STD_MIN, LOG_STD_MAX = -20.0, 2.0
+
+
+class MLP(nn.Module):
+    """Dense layers with ReLU between them, applied to the last axis."""
+
+    sizes: Sequence[int]
+    activate_final: bool = False
+
+    @nn.compact
+    def __call__(self, x):
+        x, unflatten = flatten_leading(x)
+        for i, size in enumerate(self.sizes):
+            x = nn.Dense(size)(x)
+            if i < len(self.sizes) - 1 or self.activate_final:
+                x = nn.relu(x)
+        return unflatten(x)
+
+
+def flatten_leading(x):
+    """[..., F] -> [N, F] and the function that restores the leading axes of a result.
+
+    XLA's CPU backward of a dense layer over [T, B, F] (contracting two axes) is several
+    times slower than over [T*B, F], so every per-step layer runs on flattened inputs.
+    """
+    lead = x.shape[:-1]
+    return x.reshape(-1, x.shape[-1]), lambda y: y.reshape(lead + y.shape[-1:])
+
+
+class GRU(nn.Module):
+    """GRU whose input projections for all steps are one matmul; only the recurrence scans
+    (cosil_jax/gru.py, with its hand-written backward pass)."""
+
+    size: int
+
+    @nn.compact
+    def __call__(self, xs, carry):
+        flat, unflatten = flatten_leading(xs)
+        x_proj = unflatten(nn.Dense(3 * self.size, name="input")(flat))
+        w_h = self.param("hidden_kernel", nn.initializers.orthogonal(), (self.size, 3 * self.size))
+        b_h = self.param("hidden_bias", nn.initializers.zeros, (3 * self.size,))
+        hs = gru_scan(w_h, b_h, x_proj, carry)
+        return hs, hs[-1]
+
+
+def _lstm_cell(w_h, h, c, x_proj):
+    gates = x_proj + h @ w_h
+    i, f, g, o = jnp.split(gates, 4, axis=-1)
+    c = nn.sigmoid(f) * c + nn.sigmoid(i) * jnp.tanh(g)
+    h = nn.sigmoid(o) * jnp.tanh(c)
+    return h, c
+
+
+class LSTM(nn.Module):
+    """LSTM with the same split: one input matmul for the sequence, a scanned recurrence."""
+
+    size: int
+
+    @nn.compact
+    def __call__(self, xs, carry):
+        flat, unflatten = flatten_leading(xs)
+        x_proj = unflatten(nn.Dense(4 * self.size, name="input")(flat))
+        w_h = self.param("hidden_kernel", nn.initializers.orthogonal(), (self.size, 4 * self.size))
+
+        def step(hc, xp):
+            h, c = _lstm_cell(w_h, hc[0], hc[1], xp)
+            return (h, c), h
+
+        carry, hs = lax.scan(step, carry, x_proj)
+        return hs, carry
+
+
+class RecurrentEncoder(nn.Module):
+    """FC(dim(O), 32)+ReLU and FC(|A|, 8)+ReLU embeddings feeding a GRU or LSTM."""
+
+    config: NetworkConfig
+
+    def setup(self):
+        c = self.config
+        self.obs_embed = nn.Dense(c.obs_embed)
+        self.action_embed = nn.Dense(c.action_embed)
+        self.core = GRU(c.rnn_size) if c.rnn == "gru" else LSTM(c.rnn_size)
+
+    def __call__(self, prev_action, obs, carry):
+        (a, unflatten), (o, _) = flatten_leading(prev_action), flatten_leading(obs)
+        x = jnp.concatenate([nn.relu(self.action_embed(a)), nn.relu(self.obs_embed(o))], -1)
+        return self.core(unflatten(x), carry)
+
+
+class GaussianHead(nn.Module):
+    """MLP [128, 128] to the mean and log-std of a Gaussian that is tanh-squashed later."""
+
+    sizes: Sequence[int]
+    action_size: int
+
+    @nn.compact
+    def __call__(self, h):
+        x, unflatten = flatten_leading(h)
+        x = MLP(tuple(self.sizes), activate_final=True)(x)
+        mean = nn.Dense(self.action_size, name="mean")(x)
+        log_std = nn.Dense(self.action_size, name="log_std")(x)
+        return unflatten(mean), unflatten(jnp.clip(log_std, LOG_STD_MIN, LOG_STD_MAX))
+
+
+class TwinQ(nn.Module):
+    """Two Q heads on the critic's hidden state and the current action: [2, ...] values."""
+
+    sizes: Sequence[int]
+
+    @nn.compact
+    def __call__(self, h, action):
+        x, unflatten = flatten_leading(jnp.concatenate([h, action], -1))
+        qs = [unflatten(MLP(tuple(self.sizes) + (1,), name=f"q{i}")(x))[..., 0] for i in (1, 2)]
+        return jnp.stack(qs)
+
+
+class Networks(NamedTuple):
+    """The modules of a recurrent actor-critic and the sizes they were built for."""
+
+    actor_encoder: RecurrentEncoder
+    policy_head: GaussianHead
+    critic_encoder: RecurrentEncoder
+    q_head: TwinQ
+    obs_size: int
+    action_size: int
+
+    def init(self, key: jax.Array) -> dict:
+        k1, k2, k3, k4 = jax.random.split(key, 4)
+        obs = jnp.zeros((1, 1, self.obs_size))
+        act = jnp.zeros((1, 1, self.action_size))
+        carry = self.initial_carry((1,))
+        h = jnp.zeros((1, 1, self.actor_encoder.config.rnn_size))
+        return {
+            "actor": {
+                "encoder": self.actor_encoder.init(k1, act, obs, carry),
+                "head": self.policy_head.init(k2, h),
+            },
+            "critic": {
+                "encoder": self.critic_encoder.init(k3, act, obs, carry),
+                "head": self.q_head.init(k4, h, act),
+            },
+        }
+
+    def initial_carry(self, batch_shape: tuple) -> Any:
+        """Zero RNN state: an array for a GRU, an (h, c) pair for an LSTM."""
+        config = self.actor_encoder.config
+        zeros = jnp.zeros(batch_shape + (config.rnn_size,))
+        return zeros if config.rnn == "gru" else (zeros, zeros)
+
+    def actor(self, params, prev_action, obs, carry):
+        """Policy parameters (mean, log_std) over a sequence, and the final RNN carry."""
+        hs, carry = self.actor_encoder.apply(params["encoder"], prev_action, obs, carry)
+        return self.policy_head.apply(params["head"], hs), carry
+
+    def critic_hidden(self, params, prev_action, obs):
+        batch_shape = obs.shape[1:-1]
+        hs, _ = self.critic_encoder.apply(params["encoder"], prev_action, obs, self.initial_carry(batch_shape))
+        return hs
+
+    def q(self, params, hs, action):
+        return self.q_head.apply(params["head"], hs, action)
+
+
+def make_networks(config: NetworkConfig, obs_size: int, action_size: int) -> Networks:
+    return Networks(
+        actor_encoder=RecurrentEncoder(config),
+        policy_head=GaussianHead(config.head_sizes, action_size),
+        critic_encoder=RecurrentEncoder(config),
+        q_head=TwinQ(config.head_sizes),
+        obs_size=obs_size,
+        action_size=action_size,
+    )

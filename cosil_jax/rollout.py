@@ -1,0 +1,122 @@
+"""Acting in vmapped environments: collection into the episode buffer, and evaluation.
+
+The policy carries its RNN state across steps; at an episode's end the env is reset in
+place (its terminal observation is stored first) and the RNN state is zeroed.
+"""
+from typing import Any, NamedTuple
+
+import jax
+import jax.numpy as jnp
+from jax import lax
+
+from cosil_jax import buffer as buffer_lib
+from cosil_jax.distributions import tanh_gaussian_mode, tanh_gaussian_sample
+from cosil_jax.networks import Networks
+
+
+class ActorState(NamedTuple):
+    """What a running policy remembers between steps, per env."""
+
+    carry: Any  # RNN state [E, H] (a pair for an LSTM)
+    prev_action: jax.Array  # [E, A]
+
+
+class Collector(NamedTuple):
+    env_state: Any  # batched Brax State of the E training envs
+    actor: ActorState
+    slot: jax.Array  # [E] buffer slot of each env's running episode
+    t: jax.Array  # [E] step index inside that episode
+    buffer: buffer_lib.EpisodeBuffer
+    env_steps: jax.Array  # [] env steps taken so far, all envs together
+    episodes: jax.Array  # [] episodes finished so far
+
+
+def initial_actor_state(networks: Networks, num_envs: int) -> ActorState:
+    return ActorState(networks.initial_carry((num_envs,)), jnp.zeros((num_envs, networks.action_size)))
+
+
+def policy_step(networks: Networks, actor_params, actor: ActorState, obs, key, deterministic: bool):
+    """One action per env from the history summarised by the actor's RNN state."""
+    (mean, log_std), carry = networks.actor(actor_params, actor.prev_action[None], obs[None], actor.carry)
+    mean, log_std = mean[0], log_std[0]
+    if deterministic:
+        action = tanh_gaussian_mode(mean)
+    else:
+        action, _ = tanh_gaussian_sample(key, mean, log_std)
+    return action, ActorState(carry, action)
+
+
+def _where_done(done, new, old):
+    """Per-env select over pytrees whose leaves lead with the env axis."""
+    def pick(n, o):
+        return jnp.where(done.reshape(done.shape + (1,) * (n.ndim - 1)), n, o)
+
+    return jax.tree.map(pick, new, old)
+
+
+def init_collector(env, networks: Networks, key, num_envs: int, capacity: int) -> Collector:
+    env_state = jax.vmap(env.reset)(jax.random.split(key, num_envs))
+    buffer = buffer_lib.init_buffer(
+        capacity, env.max_episode_steps, env.observation_size, env.state_size, networks.action_size
+    )
+    return Collector(
+        env_state=env_state,
+        actor=initial_actor_state(networks, num_envs),
+        slot=jnp.arange(num_envs, dtype=jnp.int32),
+        t=jnp.zeros((num_envs,), jnp.int32),
+        buffer=buffer._replace(next_slot=jnp.asarray(num_envs, jnp.int32)),
+        env_steps=jnp.zeros((), jnp.int32),
+        episodes=jnp.zeros((), jnp.int32),
+    )
+
+
+def collect_step(env, networks: Networks, actor_params, c: Collector, key, random_actions: bool) -> Collector:
+    """Every env takes one step; finished episodes become sampleable and restart."""
+    key_act, key_reset = jax.random.split(key)
+    num_envs = c.slot.shape[0]
+    s = c.env_state
+    key_act, key_random = jax.random.split(key_act)
+    action, actor = policy_step(networks, actor_params, c.actor, s.obs, key_act, deterministic=False)
+    if random_actions:
+        # The RNN still reads the history, so that the policy can take over mid-episode.
+        action = jax.random.uniform(key_random, action.shape, minval=-1.0, maxval=1.0)
+        actor = actor._replace(prev_action=action)
+    nxt = jax.vmap(env.step)(s, action)
+    terminal = nxt.done * (1.0 - nxt.info["truncation"])
+    buf = buffer_lib.write_step(
+        c.buffer, c.slot, c.t,
+        s.obs, s.info["privileged_state"], s.info["expert_action"], action, nxt.reward, terminal,
+        nxt.obs, nxt.info["privileged_state"], nxt.info["expert_action"],
+    )
+    done = nxt.done > 0
+    buf, slot = buffer_lib.finish_episodes(buf, c.slot, c.t + 1, done)
+    fresh = jax.vmap(env.reset)(jax.random.split(key_reset, num_envs))
+    return Collector(
+        env_state=_where_done(done, fresh, nxt),
+        actor=_where_done(done, initial_actor_state(networks, num_envs), actor),
+        slot=slot,
+        t=jnp.where(done, 0, c.t + 1),
+        buffer=buf,
+        env_steps=c.env_steps + num_envs,
+        episodes=c.episodes + jnp.sum(done),
+    )
+
+
+def evaluate_policy(env, networks: Networks, actor_params, key, num_episodes: int) -> dict:
+    """Deterministic episodes, all in parallel: mean return and success rate."""
+    key_reset, key_act = jax.random.split(key)
+    state = jax.vmap(env.reset)(jax.random.split(key_reset, num_episodes))
+    actor = initial_actor_state(networks, num_episodes)
+
+    def step(carry, _):
+        state, actor, alive, ret, success = carry
+        action, actor = policy_step(networks, actor_params, actor, state.obs, key_act, deterministic=True)
+        state = jax.vmap(env.step)(state, action)
+        ret = ret + alive * state.reward
+        success = jnp.maximum(success, alive * state.info["success"])
+        alive = alive * (1.0 - state.done)
+        return (state, actor, alive, ret, success), None
+
+    init = (state, actor, jnp.ones(num_episodes), jnp.zeros(num_episodes), jnp.zeros(num_episodes))
+    (_, _, _, ret, success), _ = lax.scan(step, init, None, length=env.max_episode_steps)
+    return {"return": jnp.mean(ret), "success": jnp.mean(success)}

@@ -1,0 +1,151 @@
+"""make_train(cfg) -> a pure train(key): the whole run as one lax.scan, jittable and vmappable.
+
+    key -> init (params, optimisers, buffer, envs)
+        -> warm-up: random actions until at least `random_init_episodes` episodes are stored
+        -> scan over evaluation periods:
+             scan over iterations: collect num_envs x steps_per_iteration env steps with
+                                   the stochastic policy, then K gradient updates
+             deterministic evaluation, period metrics
+        -> TrainOutput(params, metrics)
+
+`jax.vmap(train)(keys)` is a seed sweep in one compile. A `reporter` (host side, see
+cosil_jax/reporting.py) receives progress and evaluation records through
+jax.debug.callback; the pure API passes none and the returned arrays are the record.
+"""
+import math
+from typing import Callable, NamedTuple, Optional
+
+import jax
+import jax.numpy as jnp
+from jax import lax
+
+from cosil_jax import buffer as buffer_lib
+from cosil_jax import rollout
+from cosil_jax.config import Config
+from cosil_jax.envs import make_env
+from cosil_jax.learner import LearnerState, make_learner
+from cosil_jax.networks import make_networks
+
+
+class TrainOutput(NamedTuple):
+    params: dict  # {"actor": ..., "critic": ..., "log_alpha": ...}
+    metrics: dict  # name -> [num_evals] arrays
+
+
+class TrainState(NamedTuple):
+    learner: LearnerState
+    collector: rollout.Collector
+
+
+class Reporter(NamedTuple):
+    """Host callbacks. Both receive the run's key first, which names the seed under vmap."""
+
+    progress: Callable  # (key, env_steps) every `progress_every` iterations
+    evaluation: Callable  # (key, eval_index, metrics dict, params) after each evaluation
+    progress_every: int = 1
+
+
+class RunShape(NamedTuple):
+    """The static sizes of a run, derived once from the config."""
+
+    warmup_steps: int  # per env
+    iterations_per_eval: int
+    num_evals: int
+    updates_per_iteration: int
+    capacity: int  # episodes in the buffer
+
+
+def run_shape(cfg: Config, max_episode_steps: int) -> RunShape:
+    t = cfg.train
+    warmup_steps = math.ceil(t.random_init_episodes / t.num_envs) * max_episode_steps
+    # No more episodes can finish than env steps are taken; a larger ring would be unused.
+    most_episodes = t.num_envs * warmup_steps + t.total_env_steps + t.num_envs
+    return RunShape(
+        warmup_steps=warmup_steps,
+        iterations_per_eval=t.eval_every // cfg.env_steps_per_iteration(),
+        num_evals=t.total_env_steps // t.eval_every,
+        updates_per_iteration=cfg.updates_per_iteration(),
+        capacity=min(buffer_lib.capacity_for(t.buffer_size, max_episode_steps), most_episodes),
+    )
+
+
+def final_params(learner: LearnerState) -> dict:
+    return {"actor": learner.actor, "critic": learner.critic, "log_alpha": learner.log_alpha}
+
+
+def make_train(cfg: Config, reporter: Optional[Reporter] = None) -> Callable[[jax.Array], TrainOutput]:
+    env = make_env(cfg.env.name, **cfg.env.kwargs)
+    networks = make_networks(cfg.network, env.observation_size, env.action_size)
+    learner = make_learner(networks, cfg, env.max_episode_steps)
+    shape = run_shape(cfg, env.max_episode_steps)
+    tc = cfg.train
+
+    def collect(params, collector, key, steps, random_actions):
+        def step(c, k):
+            return rollout.collect_step(env, networks, params, c, k, random_actions), None
+
+        return lax.scan(step, collector, jax.random.split(key, steps))[0]
+
+    def update(learner_state, buffer, key):
+        def one(ls, k):
+            k_sample, k_update = jax.random.split(k)
+            batch = buffer_lib.sample_episodes(buffer, k_sample, tc.batch_size)
+            return learner.update(ls, batch, k_update)
+
+        learner_state, metrics = lax.scan(one, learner_state, jax.random.split(key, shape.updates_per_iteration))
+        return learner_state, jax.tree.map(jnp.mean, metrics)
+
+    def iteration(run_key, state: TrainState, inputs):
+        index, key = inputs
+        k_collect, k_update = jax.random.split(key)
+        collector = collect(state.learner.actor, state.collector, k_collect, tc.steps_per_iteration, False)
+        learner_state, metrics = update(state.learner, collector.buffer, k_update)
+        if reporter is not None:
+            lax.cond(
+                (index + 1) % reporter.progress_every == 0,
+                lambda: jax.debug.callback(reporter.progress, run_key, collector.env_steps),
+                lambda: None,
+            )
+        return TrainState(learner_state, collector), metrics
+
+    def eval_period(run_key, state: TrainState, inputs):
+        eval_index, key = inputs
+        k_iter, k_eval = jax.random.split(key)
+        index = eval_index * shape.iterations_per_eval + jnp.arange(shape.iterations_per_eval)
+        state, metrics = lax.scan(
+            lambda s, x: iteration(run_key, s, x), state,
+            (index, jax.random.split(k_iter, shape.iterations_per_eval)),
+        )
+        evaluation = rollout.evaluate_policy(env, networks, state.learner.actor, k_eval, tc.num_eval_episodes)
+        record = {
+            "env_steps": state.collector.env_steps,
+            "episodes": state.collector.episodes,
+            "eval/return": evaluation["return"],
+            "eval/success": evaluation["success"],
+            **{f"train/{k}": jnp.mean(v) for k, v in metrics.items()},
+        }
+        if reporter is not None:
+            jax.debug.callback(reporter.evaluation, run_key, eval_index, record, final_params(state.learner))
+        return state, record
+
+    def train(key: jax.Array) -> TrainOutput:
+        k_init, k_env, k_warm, k_train = jax.random.split(key, 4)
+        learner_state = learner.init(k_init)
+        collector = rollout.init_collector(env, networks, k_env, tc.num_envs, shape.capacity)
+        collector = collect(learner_state.actor, collector, k_warm, shape.warmup_steps, True)
+        state = TrainState(learner_state, collector)
+        state, metrics = lax.scan(
+            lambda s, x: eval_period(key, s, x), state,
+            (jnp.arange(shape.num_evals), jax.random.split(k_train, shape.num_evals)),
+        )
+        return TrainOutput(params=final_params(state.learner), metrics=metrics)
+
+    return train
+
+
+def evaluate(cfg: Config, params: dict, key: jax.Array, num_episodes: int = 100) -> dict:
+    """Deterministic evaluation of trained params: {"success": ..., "return": ...}."""
+    env = make_env(cfg.env.name, **cfg.env.kwargs)
+    networks = make_networks(cfg.network, env.observation_size, env.action_size)
+    run = jax.jit(lambda p, k: rollout.evaluate_policy(env, networks, p, k, num_episodes))
+    return {k: float(v) for k, v in run(params["actor"], key).items()}
