@@ -133,7 +133,7 @@ def _build(cls, raw: Any, prefix: str):
     unknown = sorted(set(raw) - set(fields))
     if unknown:
         raise ConfigError(
-            f"unknown config key {prefix}{unknown[0]!r}; valid keys in "
+            f"unknown config key '{prefix}{unknown[0]}'; valid keys in "
             f"{prefix.rstrip('.') or 'the top level'}: {', '.join(fields)}"
         )
     values = {}
@@ -190,7 +190,10 @@ def validate(cfg: Config) -> None:
     from cosil_jax.algorithms import ALGORITHMS
     from cosil_jax.envs import env_spec
 
-    spec = env_spec(cfg.env.name)  # raises with the registered names
+    try:
+        spec = env_spec(cfg.env.name)
+    except ValueError as error:
+        raise ConfigError(f"env.name: {error}") from None
     _require(
         cfg.algo.name in ALGORITHMS,
         f"algo.name: unknown algorithm {cfg.algo.name!r}; valid: {', '.join(sorted(ALGORITHMS))}",

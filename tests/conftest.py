@@ -1,0 +1,43 @@
+"""Shared, compiled-once fixtures: jit compile time dominates the suite on the CPU."""
+import jax
+import pytest
+
+import cosil_jax as cj
+
+# A run small enough to compile and finish in seconds, with every part of the loop
+# exercised: 2 vmapped envs, warm-up, updates every iteration, 2 evaluations.
+TINY = {
+    "network.rnn_size": 16,
+    "network.head_sizes": [16, 16],
+    "network.obs_embed": 8,
+    "network.action_embed": 4,
+    "train.total_env_steps": 320,
+    "train.eval_every": 160,
+    "train.num_envs": 2,
+    "train.steps_per_iteration": 2,
+    "train.updates_per_step": 0.25,
+    "train.batch_size": 4,
+    "train.random_init_episodes": 2,
+    "train.num_eval_episodes": 4,
+    "train.length_buckets": 2,
+}
+
+
+@pytest.fixture(scope="session")
+def tiny_cfg():
+    return cj.load_config("configs/car_flag/cosil.yaml", TINY)
+
+
+@pytest.fixture(scope="session")
+def tiny_train(tiny_cfg):
+    return jax.jit(cj.make_train(tiny_cfg))
+
+
+@pytest.fixture(scope="session")
+def tiny_out(tiny_train):
+    return jax.device_get(tiny_train(jax.random.PRNGKey(3)))
+
+
+@pytest.fixture(scope="session")
+def car_flag():
+    return cj.make_env("car_flag")

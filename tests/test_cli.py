@@ -1,0 +1,75 @@
+"""The command line: run directory, metrics, checkpoints, interruption, divergence."""
+import csv
+import json
+
+import jax
+import numpy as np
+import pytest
+
+from cosil_jax import checkpoint, cli
+from cosil_jax.reporting import RunReporter, TrainingDiverged
+from tests.conftest import TINY
+
+SETS = [f"--set={k}={v}" for k, v in TINY.items()]
+
+
+def _rows(path):
+    with open(path) as handle:
+        return list(csv.DictReader(handle))
+
+
+def test_checkpoint_round_trip(tmp_path, tiny_out):
+    writer = checkpoint.CheckpointWriter(tmp_path / "ck")
+    writer.save(10, tiny_out.params)
+    writer.save(20, jax.tree.map(lambda x: x * 0, tiny_out.params))
+    writer.close()
+    assert checkpoint.latest_step(tmp_path / "ck") == 20
+    restored = checkpoint.restore(tmp_path / "ck", tiny_out.params, step=10)
+    for a, b in zip(jax.tree.leaves(restored), jax.tree.leaves(tiny_out.params)):
+        np.testing.assert_array_equal(a, b)
+
+
+def test_train_interrupt_then_eval(tmp_path, monkeypatch, capsys):
+    # Ctrl-C arrives during the first evaluation: training stops at once, and what was
+    # written (config, first metrics row, first checkpoint) stays readable.
+    original = RunReporter._evaluation
+
+    def evaluation_then_ctrl_c(self, *args):
+        self.stop_requested = True
+        original(self, *args)
+
+    monkeypatch.setattr(RunReporter, "_evaluation", evaluation_then_ctrl_c)
+    out = tmp_path / "run"
+    code = cli.main(["train", "configs/car_flag/cosil.yaml", "--out", str(out), "--no-progress", *SETS])
+    assert code == 130
+    rows = _rows(out / "seed_0" / "metrics.csv")
+    assert len(rows) == 1 and float(rows[0]["env_steps"]) == 320 + 160  # warm-up + one period
+    assert checkpoint.latest_step(out / "seed_0" / "checkpoints") == 480
+    assert json.loads((out / "run.json").read_text())["seeds"] == [0]
+    capsys.readouterr()
+    assert cli.main(["eval", str(out), "--episodes", "8"]) == 0
+    printed = capsys.readouterr().out
+    assert "seed 0 (checkpoint at 480 env steps): success" in printed and "over 8 episodes" in printed
+    # A second run into the same directory is refused rather than overwriting it.
+    assert cli.main(["train", "configs/car_flag/cosil.yaml", "--out", str(out), *SETS]) == 2
+    assert checkpoint.latest_step(out / "seed_0" / "checkpoints") == 480
+
+
+def test_nan_metrics_stop_training_and_keep_the_last_checkpoint(tmp_path, tiny_out):
+    key = jax.random.PRNGKey(0)
+    reporter = RunReporter(tmp_path, [key], [0], total_env_steps=100, progress_every=1, show_progress=False)
+    good = {"env_steps": 50, "eval/success": 0.5, "train/critic_loss": 1.0}
+    reporter._evaluation(key, 0, good, tiny_out.params)
+    with pytest.raises(TrainingDiverged, match=r"train/critic_loss became NaN or infinite at env step 100"):
+        reporter._evaluation(key, 1, dict(good, env_steps=100, **{"train/critic_loss": float("nan")}),
+                             tiny_out.params)
+    reporter.close()
+    assert checkpoint.latest_step(tmp_path / "seed_0" / "checkpoints") == 50
+    assert len(_rows(tmp_path / "seed_0" / "metrics.csv")) == 1
+
+
+def test_bad_config_is_reported_before_anything_is_written(tmp_path, capsys):
+    out = tmp_path / "run"
+    assert cli.main(["train", "configs/car_flag/cosil.yaml", "--out", str(out), "--set", "train.batch_size=-1"]) == 2
+    assert "train.batch_size must be positive" in capsys.readouterr().err
+    assert not out.exists()

@@ -1,0 +1,52 @@
+"""Config loading: the reference settings, and early errors that name the key."""
+import pytest
+
+import cosil_jax as cj
+from cosil_jax.config import ConfigError, parse_override
+
+
+def test_reference_settings_load():
+    cfg = cj.load_config("configs/car_flag/cosil.yaml")
+    assert (cfg.algo.name, cfg.algo.gamma, cfg.algo.actor_lr, cfg.algo.alpha_lr, cfg.algo.Dbar) == (
+        "cosil", 0.9, 1e-3, 1e-3, 1.0)
+    assert (cfg.network.rnn, cfg.network.rnn_size, cfg.network.head_sizes) == ("gru", 128, (128, 128))
+    assert (cfg.train.batch_size, cfg.train.buffer_size, cfg.algo.tau) == (32, 1_000_000, 0.005)
+    sac = cj.load_config("configs/car_flag/sac.yaml")
+    assert sac.algo.name == "sac" and sac.algo.target_entropy is None
+
+
+def test_overrides_and_their_parsing():
+    cfg = cj.load_config("configs/car_flag/cosil.yaml", {"train.num_envs": 4, "train.eval_every": 4000})
+    assert cfg.train.num_envs == 4
+    assert parse_override("train.updates_per_step=0.25") == ("train.updates_per_step", 0.25)
+    assert parse_override("network.head_sizes=[64, 64]") == ("network.head_sizes", [64, 64])
+    with pytest.raises(ConfigError, match="key=value"):
+        parse_override("train.num_envs")
+
+
+@pytest.mark.parametrize("overrides,message", [
+    ({"train.batchsize": 3}, r"unknown config key 'train\.batchsize'.*batch_size"),
+    ({"optim.lr": 3}, r"unknown config key 'optim'.*env, network, algo, train"),
+    ({"train.batch_size": "32"}, r"train\.batch_size must be an integer"),
+    ({"train.batch_size": 2.5}, r"train\.batch_size must be an integer"),
+    ({"algo.autotune_alpha": 1}, r"algo\.autotune_alpha must be true or false"),
+    ({"algo.gamma": "high"}, r"algo\.gamma must be a number"),
+    ({"network.head_sizes": 128}, r"network\.head_sizes must be a list"),
+    ({"train.batch_size": 0}, r"train\.batch_size must be positive"),
+    ({"algo.gamma": 1.5}, r"algo\.gamma must be in \[0, 1\]"),
+    ({"network.rnn": "transformer"}, r"network\.rnn must be 'gru' or 'lstm'"),
+    ({"algo.name": "ppo2"}, r"unknown algorithm 'ppo2'; valid: cosil, sac"),
+    ({"env.name": "cartpole"}, r"unknown environment 'cartpole'; registered: car_flag"),
+    ({"train.updates_per_step": 0.3}, r"whole number"),
+    ({"train.eval_every": 1001, "train.num_envs": 2}, r"eval_every \(1001\) must be a multiple"),
+    ({"train.total_env_steps": 5000}, r"total_env_steps \(5000\) must be a multiple of train\.eval_every"),
+    ({"train.buffer_size": 160}, r"buffer_size \(160\) holds 1 episodes"),
+])
+def test_bad_values_name_the_key(overrides, message):
+    with pytest.raises(ConfigError, match=message):
+        cj.load_config("configs/car_flag/cosil.yaml", overrides)
+
+
+def test_missing_file_is_a_clear_error(tmp_path):
+    with pytest.raises(ConfigError, match="config file not found"):
+        cj.load_config(tmp_path / "nope.yaml")

@@ -1,0 +1,41 @@
+"""One short run: COSIL must beat a random policy on Car-Flag."""
+import jax
+import jax.numpy as jnp
+
+import cosil_jax as cj
+
+SMALL = {
+    "network.rnn_size": 32, "network.head_sizes": [64, 64], "train.batch_size": 8,
+    "train.total_env_steps": 2000, "train.eval_every": 1000, "train.random_init_episodes": 2,
+    "train.num_eval_episodes": 50,
+}
+
+
+def random_policy(env, key, episodes=1000):
+    """Success rate and return of uniform random actions, simulated directly."""
+    def episode(k):
+        k_reset, k_act = jax.random.split(k)
+
+        def step(c, ka):
+            s, alive, ret, success = c
+            s = env.step(s, jax.random.uniform(ka, (1,), minval=-1.0, maxval=1.0))
+            return (s, alive * (1 - s.done), ret + alive * s.reward, jnp.maximum(success, alive * s.info["success"])), None
+
+        init = (env.reset(k_reset), 1.0, 0.0, 0.0)
+        (_, _, ret, success), _ = jax.lax.scan(step, init, jax.random.split(k_act, env.max_episode_steps))
+        return ret, success
+
+    ret, success = jax.jit(jax.vmap(episode))(jax.random.split(key, episodes))
+    return float(success.mean()), float(ret.mean())
+
+
+def test_cosil_beats_random_on_car_flag(car_flag):
+    random_success, random_return = random_policy(car_flag, jax.random.PRNGKey(1))
+    assert random_success < 0.3  # a random walk rarely reaches a flag, and half of those are red
+    cfg = cj.load_config("configs/car_flag/cosil.yaml", SMALL)
+    out = jax.device_get(jax.jit(cj.make_train(cfg))(jax.random.PRNGKey(0)))
+    success, returns = out.metrics["eval/success"], out.metrics["eval/return"]
+    assert success[-1] >= random_success + 0.35, (success, random_success)
+    assert returns[-1] >= random_return + 0.5, (returns, random_return)
+    # The imitation term did its job: D fell well below its value for an untrained policy (~1).
+    assert out.metrics["train/divergence"][-1] < 0.6

@@ -1,0 +1,83 @@
+"""The jitted training loop: metrics, determinism, seed sweeps, length buckets."""
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import cosil_jax as cj
+from cosil_jax.learner import make_learner
+from cosil_jax.losses import Batch
+from cosil_jax.networks import make_networks
+from cosil_jax.train import run_shape
+
+
+def test_metrics_record_every_evaluation(tiny_cfg, tiny_out):
+    shape = run_shape(tiny_cfg, 160)
+    warmup = shape.warmup_steps * tiny_cfg.train.num_envs
+    np.testing.assert_array_equal(tiny_out.metrics["env_steps"], [warmup + 160, warmup + 320])
+    for name in ("eval/return", "eval/success", "train/critic_loss", "train/actor_loss", "train/alpha",
+                 "train/divergence"):
+        assert tiny_out.metrics[name].shape == (2,) and np.isfinite(tiny_out.metrics[name]).all()
+    assert ((tiny_out.metrics["eval/success"] >= 0) & (tiny_out.metrics["eval/success"] <= 1)).all()
+    # Returns of Car-Flag lie between -1.6 (timeout) - 1 and +1.
+    assert (tiny_out.metrics["eval/return"] >= -2.6).all() and (tiny_out.metrics["eval/return"] <= 1).all()
+    # Episodes counted: at least the warm-up ones.
+    assert tiny_out.metrics["episodes"][0] >= tiny_cfg.train.random_init_episodes
+
+
+def test_same_key_same_result(tiny_train, tiny_out):
+    again = jax.device_get(tiny_train(jax.random.PRNGKey(3)))
+    for a, b in zip(jax.tree.leaves(tiny_out), jax.tree.leaves(again)):
+        np.testing.assert_array_equal(a, b)
+    other = jax.device_get(tiny_train(jax.random.PRNGKey(4)))
+    assert not np.array_equal(other.metrics["train/critic_loss"], tiny_out.metrics["train/critic_loss"])
+
+
+def test_vmapped_seeds_equal_seeds_one_by_one(tiny_cfg, tiny_train, tiny_out):
+    keys = jnp.stack([jax.random.PRNGKey(3), jax.random.PRNGKey(5)])
+    swept = jax.device_get(jax.jit(jax.vmap(cj.make_train(tiny_cfg)))(keys))
+    alone = [tiny_out, jax.device_get(tiny_train(jax.random.PRNGKey(5)))]
+    for i, single in enumerate(alone):
+        for a, b in zip(jax.tree.leaves(swept), jax.tree.leaves(single)):
+            np.testing.assert_allclose(a[i], b, rtol=2e-4, atol=2e-5)
+
+
+def _learner_and_batch(buckets, lengths):
+    cfg = cj.load_config("configs/car_flag/cosil.yaml", {
+        "network.rnn_size": 8, "network.head_sizes": [8], "train.length_buckets": buckets})
+    networks = make_networks(cfg.network, 3, 1)
+    learner = make_learner(networks, cfg, 160)
+    k = jax.random.PRNGKey(0)
+    n = len(lengths)
+    batch = Batch(
+        obs=jax.random.normal(k, (n, 161, 3)), state=jnp.zeros((n, 161, 3)),
+        action=jnp.tanh(jax.random.normal(jax.random.fold_in(k, 1), (n, 161, 1))),
+        reward=jax.random.normal(jax.random.fold_in(k, 2), (n, 161)), terminal=jnp.zeros((n, 161)),
+        expert_action=jnp.ones((n, 161, 1)), length=jnp.asarray(lengths, jnp.int32))
+    return learner, learner.init(k), batch
+
+
+@pytest.mark.parametrize("lengths", [[5, 30], [5, 160]])
+def test_length_buckets_equal_full_padding(lengths):
+    full, state, batch = _learner_and_batch(1, lengths)
+    bucketed, _, _ = _learner_and_batch(4, lengths)
+    key = jax.random.PRNGKey(9)
+    want = jax.jit(full.update)(state, batch, key)
+    got = jax.jit(bucketed.update)(state, batch, key)
+    for a, b in zip(jax.tree.leaves(got), jax.tree.leaves(want)):
+        np.testing.assert_allclose(a, b, rtol=1e-5, atol=1e-6)
+
+
+def test_length_buckets_under_vmap():
+    # Two seeds whose batches need different buckets: the sweep runs the larger bucket
+    # for both, and each seed's result equals its own unbatched update.
+    learner, state, batch = _learner_and_batch(4, [5, 30])
+    _, _, long_batch = _learner_and_batch(4, [100, 12])
+    states = jax.tree.map(lambda x: jnp.stack([x, x]), state)
+    batches = jax.tree.map(lambda a, b: jnp.stack([a, b]), batch, long_batch)
+    keys = jnp.stack([jax.random.PRNGKey(1), jax.random.PRNGKey(2)])
+    swept = jax.jit(jax.vmap(learner.update))(states, batches, keys)
+    for i, b in enumerate([batch, long_batch]):
+        single = jax.jit(learner.update)(state, b, keys[i])
+        for got, want in zip(jax.tree.leaves(swept), jax.tree.leaves(single)):
+            np.testing.assert_allclose(got[i], want, rtol=1e-5, atol=1e-6)
