@@ -1,0 +1,113 @@
+"""Throughput of the MJX Car-Flag, time of one jitted update, and a fixed COSIL run.
+
+    python benchmarks/throughput.py            # everything (the 10k-step run takes a while)
+    python benchmarks/throughput.py --quick    # env and update timings only
+
+Reference points (SPEC 7, the authors' PyTorch trainer on this kind of 2-core CPU):
+one COSIL update at B=32, T=161 takes 178 ms on two threads; about 10 GFLOP per update
+at ~190 GFLOP/s puts the arithmetic floor near 55 ms.
+"""
+import argparse
+import time
+
+import jax
+import jax.numpy as jnp
+
+import cosil_jax as cj
+from cosil_jax.learner import make_learner
+from cosil_jax.losses import Batch
+from cosil_jax.networks import make_networks
+
+REFERENCE_UPDATE_MS, FLOOR_UPDATE_MS = 178.0, 55.0
+
+
+def timed(fn, *args, repeats):
+    """Median wall time of fn(*args) in seconds, after one compiling call."""
+    jax.block_until_ready(fn(*args))
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        jax.block_until_ready(fn(*args))
+        times.append(time.perf_counter() - start)
+    return sorted(times)[len(times) // 2]
+
+
+def env_throughput(num_envs: int, steps: int = 160) -> float:
+    env = cj.make_env("car_flag")
+
+    def run(key):
+        state = jax.vmap(env.reset)(jax.random.split(key, num_envs))
+
+        def step(s, k):
+            return jax.vmap(env.step)(s, jax.random.uniform(k, (num_envs, 1), minval=-1, maxval=1)), None
+
+        return jax.lax.scan(step, state, jax.random.split(key, steps))[0].obs
+
+    seconds = timed(jax.jit(run), jax.random.PRNGKey(0), repeats=5)
+    return num_envs * steps / seconds
+
+
+def update_time(length: int, buckets: int, batch_size: int = 32) -> float:
+    """Seconds per jitted COSIL update on a batch whose episodes all have `length` steps."""
+    cfg = cj.load_config("configs/car_flag/cosil.yaml", {"train.length_buckets": buckets})
+    networks = make_networks(cfg.network, 3, 1)
+    learner = make_learner(networks, cfg, 160)
+    key = jax.random.PRNGKey(0)
+    rows = 161
+    batch = Batch(
+        obs=jax.random.normal(key, (batch_size, rows, 3)), state=jnp.zeros((batch_size, rows, 3)),
+        action=jnp.tanh(jax.random.normal(key, (batch_size, rows, 1))), reward=jnp.zeros((batch_size, rows)),
+        terminal=jnp.zeros((batch_size, rows)), expert_action=jnp.ones((batch_size, rows, 1)),
+        length=jnp.full((batch_size,), length, jnp.int32),
+    )
+    update = jax.jit(learner.update)
+    state = learner.init(key)
+    return timed(lambda s: update(s, batch, key), state, repeats=10)
+
+
+def fixed_run(env_steps: int):
+    """A COSIL run of `env_steps` training steps at one update per env step (reference config)."""
+    cfg = cj.load_config("configs/car_flag/cosil.yaml", {
+        "train.total_env_steps": env_steps, "train.eval_every": env_steps // 5})
+    train = jax.jit(cj.make_train(cfg))
+    start = time.perf_counter()
+    compiled = train.lower(jax.random.PRNGKey(0)).compile()
+    compile_seconds = time.perf_counter() - start
+    start = time.perf_counter()
+    out = jax.block_until_ready(compiled(jax.random.PRNGKey(0)))
+    return compile_seconds, time.perf_counter() - start, jax.device_get(out.metrics)
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--quick", action="store_true", help="skip the fixed 10k-step run")
+    parser.add_argument("--run-steps", type=int, default=10_000)
+    args = parser.parse_args()
+    print(f"jax {jax.__version__} on {jax.devices()[0].platform}")
+    print("\nMJX Car-Flag, 160 steps of vmapped env.step (random actions):")
+    for n in (1, 64, 256):
+        print(f"  {n:4d} envs: {env_throughput(n):12,.0f} env steps/s")
+
+    print("\nOne jitted COSIL update, B=32 episodes, GRU(128), reference networks:")
+    full = update_time(160, buckets=1)
+    print(f"  T=161 (full episodes):         {full * 1e3:7.1f} ms   "
+          f"= {full / (32 * 161) * 1e6:5.2f} us per sequence step; reference {REFERENCE_UPDATE_MS:.0f} ms "
+          f"({REFERENCE_UPDATE_MS / (full * 1e3):.2f}x faster), floor ~{FLOOR_UPDATE_MS:.0f} ms "
+          f"({full * 1e3 / FLOOR_UPDATE_MS:.2f}x the floor)")
+    for length in (40, 80):
+        t = update_time(length, buckets=4)
+        print(f"  longest episode {length:3d} steps, 4 length buckets: {t * 1e3:7.1f} ms "
+              f"({full / t:.2f}x less than padding to 161)")
+
+    if not args.quick:
+        compile_s, run_s, metrics = fixed_run(args.run_steps)
+        updates = args.run_steps
+        print(f"\nCOSIL on Car-Flag, {args.run_steps} env steps after warm-up, one update per env step "
+              f"({updates} updates):")
+        print(f"  compile {compile_s:.0f} s, run {run_s:.0f} s ({run_s / updates * 1e3:.1f} ms per env step "
+              f"incl. its update); the reference would need ~{updates * REFERENCE_UPDATE_MS / 1e3:.0f} s of updates")
+        print(f"  eval success over the run: {[round(float(x), 2) for x in metrics['eval/success']]}")
+
+
+if __name__ == "__main__":
+    main()

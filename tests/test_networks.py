@@ -1,0 +1,49 @@
+"""Networks: acting step by step must see the same history as training on the sequence."""
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import cosil_jax as cj
+from cosil_jax.losses import previous_actions
+from cosil_jax.networks import make_networks
+from cosil_jax.rollout import ActorState, policy_step
+
+
+@pytest.mark.parametrize("rnn", ["gru", "lstm"])
+def test_stepwise_policy_equals_sequence_pass(rnn):
+    cfg = cj.load_config("configs/car_flag/cosil.yaml", {"network.rnn": rnn, "network.rnn_size": 8,
+                                                        "network.head_sizes": [8]})
+    networks = make_networks(cfg.network, obs_size=3, action_size=1)
+    params = networks.init(jax.random.PRNGKey(0))
+    steps, envs = 6, 2
+    obs = jax.random.normal(jax.random.PRNGKey(1), (steps, envs, 3))
+    # Acting: deterministic actions, each fed back as the next step's previous action.
+    actor = ActorState(networks.initial_carry((envs,)), jnp.zeros((envs, 1)))
+    actions = []
+    for t in range(steps):
+        a, actor = policy_step(networks, params["actor"], actor, obs[t], jax.random.PRNGKey(t), deterministic=True)
+        actions.append(a)
+    actions = jnp.stack(actions)
+    # Training: one pass over the stored sequence with the shifted actions as input.
+    (mean, _), _ = networks.actor(params["actor"], previous_actions(actions), obs, networks.initial_carry((envs,)))
+    np.testing.assert_allclose(jnp.tanh(mean), actions, atol=1e-6)
+    # Q heads: twin values per step.
+    hs = networks.critic_hidden(params["critic"], previous_actions(actions), obs)
+    q = networks.q(params["critic"], hs, actions)
+    assert q.shape == (2, steps, envs) and not np.allclose(q[0], q[1])
+
+
+def test_reference_sizes():
+    cfg = cj.load_config("configs/car_flag/cosil.yaml")
+    networks = make_networks(cfg.network, obs_size=3, action_size=1)
+    params = networks.init(jax.random.PRNGKey(0))
+    enc = params["actor"]["encoder"]["params"]
+    assert enc["obs_embed"]["kernel"].shape == (3, 32)
+    assert enc["action_embed"]["kernel"].shape == (1, 8)
+    assert enc["core"]["input"]["kernel"].shape == (40, 384)  # GRU(128) on (8 + 32) inputs
+    assert enc["core"]["hidden_kernel"].shape == (128, 384)
+    head = params["critic"]["head"]["params"]["q1"]
+    assert [head[f"Dense_{i}"]["kernel"].shape for i in range(3)] == [(129, 128), (128, 128), (128, 1)]
+    # Separate recurrent encoders for actor and critic.
+    assert not np.allclose(enc["core"]["hidden_kernel"], params["critic"]["encoder"]["params"]["core"]["hidden_kernel"])
