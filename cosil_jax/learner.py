@@ -69,6 +69,7 @@ def make_learner(networks: Networks, cfg: Config, max_episode_steps: int) -> Lea
             alpha_step, alpha_opt = alpha_tx.update(grads.log_alpha, state.alpha_opt)
             log_alpha = optax.apply_updates(state.log_alpha, alpha_step)
         target = optax.incremental_update(critic, state.target_critic, algo.tau)
+        metrics = dict(metrics, sequence_rows=jnp.float32(rows))  # the bucket this update paid for
         return LearnerState(actor, critic, target, log_alpha, actor_opt, critic_opt, alpha_opt), metrics
 
     sizes = bucket_sizes(max_episode_steps + 1, cfg.train.length_buckets)
