@@ -3,10 +3,36 @@ import argparse
 import json
 import signal
 import sys
+import threading
 import time
 from pathlib import Path
 
 import yaml
+
+
+def _run_interruptibly(fn):
+    """Runs fn in a worker thread and returns its result.
+
+    A jitted computation with host callbacks is dispatched synchronously, so the main
+    thread would sit in XLA until the run ends and never see Ctrl-C. Waiting here keeps
+    the main thread in Python, where the SIGINT handler sets the flag that the next
+    progress callback turns into an exception inside the computation.
+    """
+    box = {}
+
+    def work():
+        try:
+            box["result"] = fn()
+        except BaseException as error:  # handed to the main thread below
+            box["error"] = error
+
+    worker = threading.Thread(target=work, daemon=True)
+    worker.start()
+    while worker.is_alive():
+        worker.join(0.2)
+    if "error" in box:
+        raise box["error"]
+    return box["result"]
 
 
 def _train(args) -> int:
@@ -40,22 +66,20 @@ def _train(args) -> int:
     run = jax.jit(jax.vmap(train)) if len(seeds) > 1 else jax.jit(train)
 
     def request_stop(signum, frame):
+        if reporter.stop_requested:  # a second Ctrl-C: stop waiting for the next callback
+            raise KeyboardInterrupt
         reporter.stop_requested = True
 
     previous = signal.signal(signal.SIGINT, request_stop)
     start = time.time()
     try:
-        result = run(keys if len(seeds) > 1 else keys[0])
-        # Poll rather than block, so that Ctrl-C reaches the handler above.
-        while not all(leaf.is_ready() for leaf in jax.tree.leaves(result)):
-            time.sleep(0.1)
-        metrics = jax.device_get(result.metrics)
-    except Exception as error:
+        metrics = _run_interruptibly(lambda: jax.device_get(run(keys if len(seeds) > 1 else keys[0]).metrics))
+    except BaseException as error:
         reporter.close()
         if reporter.error is not None:
             print(f"error: {reporter.error}", file=sys.stderr)
             return 1
-        if reporter.stop_requested or isinstance(error, TrainingInterrupted):
+        if reporter.stop_requested or isinstance(error, (TrainingInterrupted, KeyboardInterrupt)):
             steps = reporter.last_checkpoint
             print(f"\ninterrupted; last checkpoints (env steps per seed): {steps} in {out}", file=sys.stderr)
             return 130

@@ -5,6 +5,7 @@ dataclass field with a type; unknown keys, wrong types and impossible sizes rais
 ConfigError that names the key and what would be valid.
 """
 import dataclasses
+import inspect
 import math
 import types
 import typing
@@ -194,6 +195,9 @@ def validate(cfg: Config) -> None:
         spec = env_spec(cfg.env.name)
     except ValueError as error:
         raise ConfigError(f"env.name: {error}") from None
+    options = [name for name in inspect.signature(spec.__init__).parameters if name != "self"]
+    for key in cfg.env.kwargs:
+        _require(key in options, f"env.kwargs: {cfg.env.name} has no option {key!r}; valid: {', '.join(options) or 'none'}")
     _require(
         cfg.algo.name in ALGORITHMS,
         f"algo.name: unknown algorithm {cfg.algo.name!r}; valid: {', '.join(sorted(ALGORITHMS))}",

@@ -73,3 +73,33 @@ def test_bad_config_is_reported_before_anything_is_written(tmp_path, capsys):
     assert cli.main(["train", "configs/car_flag/cosil.yaml", "--out", str(out), "--set", "train.batch_size=-1"]) == 2
     assert "train.batch_size must be positive" in capsys.readouterr().err
     assert not out.exists()
+
+
+def test_real_ctrl_c_stops_a_running_train(tmp_path):
+    # SIGINT to the process, as a terminal's Ctrl-C sends it, while the jitted run is busy.
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "run"
+    sets = dict(TINY, **{"train.total_env_steps": 160 * 400})  # far longer than the test waits
+    command = [sys.executable, "-m", "cosil_jax.cli", "train", "configs/car_flag/cosil.yaml", "--out", str(out),
+               "--no-progress"] + [f"--set={k}={v}" for k, v in sets.items()]
+    process = subprocess.Popen(command, stderr=subprocess.PIPE, text=True,
+                               preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    try:
+        deadline = time.time() + 240
+        while checkpoint.latest_step(out / "seed_0" / "checkpoints") is None:
+            assert process.poll() is None and time.time() < deadline, process.stderr.read()
+            time.sleep(0.5)
+        os.kill(process.pid, signal.SIGINT)
+        assert process.wait(timeout=120) == 130
+    finally:
+        process.kill()
+    assert "interrupted; last checkpoints" in process.stderr.read()
+    step = checkpoint.latest_step(out / "seed_0" / "checkpoints")
+    assert step is not None and step < 160 * 400
+    rows = _rows(out / "seed_0" / "metrics.csv")
+    assert float(rows[-1]["env_steps"]) >= step

@@ -41,6 +41,7 @@ def test_overrides_and_their_parsing():
     ({"train.eval_every": 1001, "train.num_envs": 2}, r"eval_every \(1001\) must be a multiple"),
     ({"train.total_env_steps": 5000}, r"total_env_steps \(5000\) must be a multiple of train\.eval_every"),
     ({"train.buffer_size": 160}, r"buffer_size \(160\) holds 1 episodes"),
+    ({"env.kwargs": {"reward_requires_zones": True}}, r"car_flag has no option 'reward_requires_zones'; valid: reward_requires_zone"),
 ])
 def test_bad_values_name_the_key(overrides, message):
     with pytest.raises(ConfigError, match=message):
