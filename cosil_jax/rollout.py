@@ -72,10 +72,9 @@ def init_collector(env, networks: Networks, key, num_envs: int, capacity: int) -
 
 def collect_step(env, networks: Networks, actor_params, c: Collector, key, random_actions: bool) -> Collector:
     """Every env takes one step; finished episodes become sampleable and restart."""
-    key_act, key_reset = jax.random.split(key)
+    key_act, key_random, key_reset = jax.random.split(key, 3)
     num_envs = c.slot.shape[0]
     s = c.env_state
-    key_act, key_random = jax.random.split(key_act)
     action, actor = policy_step(networks, actor_params, c.actor, s.obs, key_act, deterministic=False)
     if random_actions:
         # The RNN still reads the history, so that the policy can take over mid-episode.
