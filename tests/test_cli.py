@@ -87,8 +87,7 @@ def test_real_ctrl_c_stops_a_running_train(tmp_path):
     sets = dict(TINY, **{"train.total_env_steps": 160 * 400})  # far longer than the test waits
     command = [sys.executable, "-m", "cosil_jax.cli", "train", "configs/car_flag/cosil.yaml", "--out", str(out),
                "--no-progress"] + [f"--set={k}={v}" for k, v in sets.items()]
-    process = subprocess.Popen(command, stderr=subprocess.PIPE, text=True,
-                               preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    process = subprocess.Popen(command, stderr=subprocess.PIPE, text=True)
     try:
         deadline = time.time() + 240
         while checkpoint.latest_step(out / "seed_0" / "checkpoints") is None:

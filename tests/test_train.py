@@ -64,6 +64,9 @@ def test_length_buckets_equal_full_padding(lengths):
     key = jax.random.PRNGKey(9)
     want = jax.jit(full.update)(state, batch, key)
     got = jax.jit(bucketed.update)(state, batch, key)
+    # Only the bucket differs: the shortest of 41/81/121/161 rows that holds max(length) + 1.
+    assert float(want[1].pop("sequence_rows")) == 161
+    assert float(got[1].pop("sequence_rows")) == (41 if max(lengths) < 41 else 161)
     for a, b in zip(jax.tree.leaves(got), jax.tree.leaves(want)):
         np.testing.assert_allclose(a, b, rtol=1e-5, atol=1e-6)
 
@@ -77,7 +80,9 @@ def test_length_buckets_under_vmap():
     batches = jax.tree.map(lambda a, b: jnp.stack([a, b]), batch, long_batch)
     keys = jnp.stack([jax.random.PRNGKey(1), jax.random.PRNGKey(2)])
     swept = jax.jit(jax.vmap(learner.update))(states, batches, keys)
+    np.testing.assert_array_equal(swept[1].pop("sequence_rows"), [121, 121])  # fits length 100
     for i, b in enumerate([batch, long_batch]):
         single = jax.jit(learner.update)(state, b, keys[i])
+        single[1].pop("sequence_rows")
         for got, want in zip(jax.tree.leaves(swept), jax.tree.leaves(single)):
             np.testing.assert_allclose(got[i], want, rtol=1e-5, atol=1e-6)
