@@ -105,7 +105,7 @@ def _eval(args) -> int:
     from cosil_jax import checkpoint
     from cosil_jax.learner import make_learner
     from cosil_jax.networks import make_networks
-    from cosil_jax.train import final_params
+    from cosil_jax.train import final_params, make_evaluate
 
     run_dir = Path(args.run_dir)
     if not (run_dir / "config.yaml").is_file():
@@ -115,6 +115,7 @@ def _eval(args) -> int:
     env = cj.make_env(cfg.env.name, **cfg.env.kwargs)
     networks = make_networks(cfg.network, env.observation_size, env.action_size)
     template = final_params(make_learner(networks, cfg, env.max_episode_steps).init(jax.random.PRNGKey(0)))
+    evaluate = make_evaluate(cfg, args.episodes)  # one compile for all seeds
     for seed in seeds:
         directory = run_dir / f"seed_{seed}" / "checkpoints"
         step = checkpoint.latest_step(directory)
@@ -122,7 +123,7 @@ def _eval(args) -> int:
             print(f"seed {seed}: no checkpoint")
             continue
         params = checkpoint.restore(directory, template)
-        result = cj.evaluate(cfg, params, jax.random.PRNGKey(args.eval_seed), num_episodes=args.episodes)
+        result = evaluate(params, jax.random.PRNGKey(args.eval_seed))
         print(f"seed {seed} (checkpoint at {step} env steps): success {result['success']:.3f} "
               f"return {result['return']:.3f} over {args.episodes} episodes")
     return 0

@@ -143,9 +143,14 @@ def make_train(cfg: Config, reporter: Optional[Reporter] = None) -> Callable[[ja
     return train
 
 
-def evaluate(cfg: Config, params: dict, key: jax.Array, num_episodes: int = 100) -> dict:
-    """Deterministic evaluation of trained params: {"success": ..., "return": ...}."""
+def make_evaluate(cfg: Config, num_episodes: int = 100) -> Callable[[dict, jax.Array], dict]:
+    """A compiled-once evaluator: (params, key) -> {"success": ..., "return": ...}."""
     env = make_env(cfg.env.name, **cfg.env.kwargs)
     networks = make_networks(cfg.network, env.observation_size, env.action_size)
     run = jax.jit(lambda p, k: rollout.evaluate_policy(env, networks, p, k, num_episodes))
-    return {k: float(v) for k, v in run(params["actor"], key).items()}
+    return lambda params, key: {k: float(v) for k, v in run(params["actor"], key).items()}
+
+
+def evaluate(cfg: Config, params: dict, key: jax.Array, num_episodes: int = 100) -> dict:
+    """Deterministic evaluation of trained params: {"success": ..., "return": ...}."""
+    return make_evaluate(cfg, num_episodes)(params, key)
