@@ -47,9 +47,24 @@ def env_throughput(num_envs: int, steps: int = 160) -> float:
     return num_envs * steps / seconds
 
 
-def update_time(length: int, buckets: int, batch_size: int = 32) -> float:
-    """Seconds per jitted COSIL update on a batch whose episodes all have `length` steps."""
-    cfg = cj.load_config("configs/car_flag/cosil.yaml", {"train.length_buckets": buckets})
+def timed_interleaved(fns: dict, repeats: int) -> dict:
+    """{name: (min, median)} seconds of each zero-argument fn, calls alternated so that a
+    slow spell of this shared host affects every variant alike."""
+    for fn in fns.values():
+        jax.block_until_ready(fn())
+    times = {name: [] for name in fns}
+    for _ in range(repeats):
+        for name, fn in fns.items():
+            start = time.perf_counter()
+            jax.block_until_ready(fn())
+            times[name].append(time.perf_counter() - start)
+    return {name: (min(t), sorted(t)[len(t) // 2]) for name, t in times.items()}
+
+
+def make_update(length: int, buckets: int, matmul_dtype: str = "float32", batch_size: int = 32):
+    """A zero-argument jitted COSIL update on a batch whose episodes all have `length` steps."""
+    cfg = cj.load_config("configs/car_flag/cosil.yaml", {
+        "train.length_buckets": buckets, "network.matmul_dtype": matmul_dtype})
     networks = make_networks(cfg.network, 3, 1)
     learner = make_learner(networks, cfg, 160)
     key = jax.random.PRNGKey(0)
@@ -62,7 +77,7 @@ def update_time(length: int, buckets: int, batch_size: int = 32) -> float:
     )
     update = jax.jit(learner.update)
     state = learner.init(key)
-    return timed(lambda s: update(s, batch, key), state, repeats=10)
+    return lambda: update(state, batch, key)
 
 
 def fixed_run(env_steps: int):
@@ -88,16 +103,18 @@ def main():
     for n in (1, 64, 256):
         print(f"  {n:4d} envs: {env_throughput(n):12,.0f} env steps/s")
 
-    print("\nOne jitted COSIL update, B=32 episodes, GRU(128), reference networks:")
-    full = update_time(160, buckets=1)
-    print(f"  T=161 (full episodes):         {full * 1e3:7.1f} ms   "
-          f"= {full / (32 * 161) * 1e6:5.2f} us per sequence step; reference {REFERENCE_UPDATE_MS:.0f} ms "
-          f"({REFERENCE_UPDATE_MS / (full * 1e3):.2f}x faster), floor ~{FLOOR_UPDATE_MS:.0f} ms "
-          f"({full * 1e3 / FLOOR_UPDATE_MS:.2f}x the floor)")
-    for length in (40, 80):
-        t = update_time(length, buckets=4)
-        print(f"  longest episode {length:3d} steps, 4 length buckets: {t * 1e3:7.1f} ms "
-              f"({full / t:.2f}x less than padding to 161)")
+    print("\nOne jitted COSIL update, B=32 episodes, GRU(128), reference networks "
+          "(min / median of 20 alternated calls):")
+    full = timed_interleaved({dtype: make_update(160, 1, dtype) for dtype in ("float32", "bfloat16")}, 20)
+    for dtype, (best, median) in full.items():
+        print(f"  T=161, {dtype:8s} matmuls: {best * 1e3:6.1f} / {median * 1e3:6.1f} ms "
+              f"= {median / (32 * 161) * 1e6:5.2f} us per sequence step; reference {REFERENCE_UPDATE_MS:.0f} ms "
+              f"({REFERENCE_UPDATE_MS / (median * 1e3):.2f}x faster at the median), floor ~{FLOOR_UPDATE_MS:.0f} ms "
+              f"({median * 1e3 / FLOOR_UPDATE_MS:.2f}x the floor)")
+    short = timed_interleaved({length: make_update(length, 4) for length in (40, 80)}, 10)
+    for length, (best, median) in short.items():
+        print(f"  longest episode {length:3d} steps, 4 length buckets, float32: {median * 1e3:7.1f} ms "
+              f"({full['float32'][1] / median:.2f}x less than padding to 161)")
 
     if not args.quick:
         compile_s, run_s, metrics = fixed_run(args.run_steps)

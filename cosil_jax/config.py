@@ -32,6 +32,9 @@ class NetworkConfig:
     obs_embed: int = 32  # FC(dim(O), 32) + ReLU
     action_embed: int = 8  # FC(|A|, 8) + ReLU
     head_sizes: tuple[int, ...] = (128, 128)
+    # Operand precision of every network matmul, accumulated in float32 either way;
+    # "bfloat16" is 1.5-2x faster on CPUs with AMX/AVX512-BF16 (cosil_jax/precision.py).
+    matmul_dtype: str = "float32"
 
 
 @dataclasses.dataclass(frozen=True)
@@ -203,6 +206,12 @@ def validate(cfg: Config) -> None:
         f"algo.name: unknown algorithm {cfg.algo.name!r}; valid: {', '.join(sorted(ALGORITHMS))}",
     )
     _require(cfg.network.rnn in ("gru", "lstm"), f"network.rnn must be 'gru' or 'lstm', got {cfg.network.rnn!r}")
+    from cosil_jax.precision import MATMUL_DTYPES
+
+    _require(
+        cfg.network.matmul_dtype in MATMUL_DTYPES,
+        f"network.matmul_dtype must be one of {', '.join(MATMUL_DTYPES)}, got {cfg.network.matmul_dtype!r}",
+    )
     for key in ("rnn_size", "obs_embed", "action_embed"):
         _require(getattr(cfg.network, key) > 0, f"network.{key} must be positive")
     _require(all(s > 0 for s in cfg.network.head_sizes), "network.head_sizes must be positive")

@@ -10,9 +10,13 @@ Gate layout (PyTorch's): r = sig(x_r + h W_r + b_r), z = sig(x_z + h W_z + b_z),
 n = tanh(x_n + r * (h W_n + b_n)), h' = (1 - z) n + z h. The input projection
 x = W_x o + b_x is computed outside, for all steps in one matmul.
 """
+import functools
+
 import jax
 import jax.numpy as jnp
 from jax import lax
+
+from cosil_jax.precision import matmul
 
 # tanh(x) = x P(x^2) / Q(x^2) on |x| <= 7.9 (saturated beyond): a rational minimax
 # approximation accurate to 3e-7 in float32. XLA's CPU tanh/logistic inside a fused
@@ -39,20 +43,25 @@ def fast_sigmoid(x: jax.Array) -> jax.Array:
     return 0.5 * fast_tanh(0.5 * x) + 0.5
 
 
-def _gates(w_h, b_h, h, x_r, x_z, x_n):
-    h_r, h_z, h_n = jnp.split(h @ w_h + b_h, 3, axis=-1)
+def _gates(w_h, b_h, h, x_r, x_z, x_n, dtype):
+    h_r, h_z, h_n = jnp.split(matmul(h, w_h, dtype) + b_h, 3, axis=-1)
     r = fast_sigmoid(x_r + h_r)
     z = fast_sigmoid(x_z + h_z)
     n = fast_tanh(x_n + r * h_n)
     return r, z, n, h_n
 
 
-@jax.custom_vjp
-def gru_scan(w_h, b_h, x_proj, h0):
-    """Hidden states [T, B, H] for projected inputs x_proj [T, B, 3H] from h0 [B, H]."""
+def gru_scan(w_h, b_h, x_proj, h0, dtype=jnp.float32):
+    """Hidden states [T, B, H] for projected inputs x_proj [T, B, 3H] from h0 [B, H].
 
+    `dtype` is the operand precision of the hidden matmuls (cosil_jax/precision.py)."""
+    return _gru_scan(w_h, b_h, x_proj, h0, dtype)
+
+
+@functools.partial(jax.custom_vjp, nondiff_argnums=(4,))
+def _gru_scan(w_h, b_h, x_proj, h0, dtype):
     def step(h, x_gates):
-        r, z, n, _ = _gates(w_h, b_h, h, *x_gates)
+        r, z, n, _ = _gates(w_h, b_h, h, *x_gates, dtype)
         h = (1.0 - z) * n + z * h
         return h, h
 
@@ -61,18 +70,18 @@ def gru_scan(w_h, b_h, x_proj, h0):
     return lax.scan(step, h0, tuple(jnp.split(x_proj, 3, axis=-1)))[1]
 
 
-def _gru_fwd(w_h, b_h, x_proj, h0):
-    hs = gru_scan(w_h, b_h, x_proj, h0)
+def _gru_fwd(w_h, b_h, x_proj, h0, dtype):
+    hs = _gru_scan(w_h, b_h, x_proj, h0, dtype)
     return hs, (w_h, b_h, x_proj, h0, hs)
 
 
-def _gru_bwd(residuals, d_hs):
+def _gru_bwd(dtype, residuals, d_hs):
     w_h, b_h, x_proj, h0, hs = residuals
     steps, batch, hidden = hs.shape
     h_prev = jnp.concatenate([h0[None], hs[:-1]], axis=0)
     # Recompute every step's gates at once from the saved states: large vectorised ops,
     # cheaper than saving them from inside the forward loop.
-    h_proj = (h_prev.reshape(-1, hidden) @ w_h + b_h).reshape(steps, batch, 3 * hidden)
+    h_proj = (matmul(h_prev.reshape(-1, hidden), w_h, dtype) + b_h).reshape(steps, batch, 3 * hidden)
     x_r, x_z, x_n = jnp.split(x_proj, 3, axis=-1)
     h_r, h_z, h_n = jnp.split(h_proj, 3, axis=-1)
     r = fast_sigmoid(x_r + h_r)
@@ -89,16 +98,17 @@ def _gru_bwd(residuals, d_hs):
     def step(dh_next, inputs):
         d_out, z_t, c_r_t, c_z_t, c_hn_t = inputs
         dh = dh_next + d_out
-        dh_prev = dh * z_t + (dh * c_r_t) @ w_r + (dh * c_z_t) @ w_z + (dh * c_hn_t) @ w_n
+        dh_prev = (dh * z_t + matmul(dh * c_r_t, w_r, dtype) + matmul(dh * c_z_t, w_z, dtype)
+                   + matmul(dh * c_hn_t, w_n, dtype))
         return dh_prev, dh
 
     dh0, dh = lax.scan(step, jnp.zeros_like(h0), (d_hs, z, c_r, c_z, c_hn), reverse=True)
     dh3 = jnp.concatenate([dh, dh, dh], axis=-1)
     g_h = dh3 * jnp.concatenate([c_r, c_z, c_hn], axis=-1)
     g_x = dh3 * jnp.concatenate([c_r, c_z, c_n], axis=-1)
-    d_w_h = h_prev.reshape(-1, hidden).T @ g_h.reshape(-1, 3 * hidden)
+    d_w_h = matmul(h_prev.reshape(-1, hidden).T, g_h.reshape(-1, 3 * hidden), dtype)
     d_b_h = g_h.reshape(-1, 3 * hidden).sum(0)
     return d_w_h, d_b_h, g_x, dh0
 
 
-gru_scan.defvjp(_gru_fwd, _gru_bwd)
+_gru_scan.defvjp(_gru_fwd, _gru_bwd)

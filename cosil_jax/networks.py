@@ -12,8 +12,14 @@ from jax import lax
 
 from cosil_jax.config import NetworkConfig
 from cosil_jax.gru import gru_scan
+from cosil_jax.precision import MATMUL_DTYPES, dot_general_for, matmul
 
 LOG_STD_MIN, LOG_STD_MAX = -20.0, 2.0
+
+
+def dense(features: int, matmul_dtype: str, name=None) -> nn.Dense:
+    """nn.Dense whose product runs with `matmul_dtype` operands (cosil_jax/precision.py)."""
+    return nn.Dense(features, dot_general=dot_general_for(MATMUL_DTYPES[matmul_dtype]), name=name)
 
 
 class MLP(nn.Module):
@@ -21,12 +27,13 @@ class MLP(nn.Module):
 
     sizes: Sequence[int]
     activate_final: bool = False
+    matmul_dtype: str = "float32"
 
     @nn.compact
     def __call__(self, x):
         x, unflatten = flatten_leading(x)
         for i, size in enumerate(self.sizes):
-            x = nn.Dense(size)(x)
+            x = dense(size, self.matmul_dtype, name=f"Dense_{i}")(x)
             if i < len(self.sizes) - 1 or self.activate_final:
                 x = nn.relu(x)
         return unflatten(x)
@@ -47,19 +54,20 @@ class GRU(nn.Module):
     (cosil_jax/gru.py, with its hand-written backward pass)."""
 
     size: int
+    matmul_dtype: str = "float32"
 
     @nn.compact
     def __call__(self, xs, carry):
         flat, unflatten = flatten_leading(xs)
-        x_proj = unflatten(nn.Dense(3 * self.size, name="input")(flat))
+        x_proj = unflatten(dense(3 * self.size, self.matmul_dtype, name="input")(flat))
         w_h = self.param("hidden_kernel", nn.initializers.orthogonal(), (self.size, 3 * self.size))
         b_h = self.param("hidden_bias", nn.initializers.zeros, (3 * self.size,))
-        hs = gru_scan(w_h, b_h, x_proj, carry)
+        hs = gru_scan(w_h, b_h, x_proj, carry, MATMUL_DTYPES[self.matmul_dtype])
         return hs, hs[-1]
 
 
-def _lstm_cell(w_h, h, c, x_proj):
-    gates = x_proj + h @ w_h
+def _lstm_cell(w_h, h, c, x_proj, dtype):
+    gates = x_proj + matmul(h, w_h, dtype)
     i, f, g, o = jnp.split(gates, 4, axis=-1)
     c = nn.sigmoid(f) * c + nn.sigmoid(i) * jnp.tanh(g)
     h = nn.sigmoid(o) * jnp.tanh(c)
@@ -70,15 +78,17 @@ class LSTM(nn.Module):
     """LSTM with the same split: one input matmul for the sequence, a scanned recurrence."""
 
     size: int
+    matmul_dtype: str = "float32"
 
     @nn.compact
     def __call__(self, xs, carry):
         flat, unflatten = flatten_leading(xs)
-        x_proj = unflatten(nn.Dense(4 * self.size, name="input")(flat))
+        x_proj = unflatten(dense(4 * self.size, self.matmul_dtype, name="input")(flat))
         w_h = self.param("hidden_kernel", nn.initializers.orthogonal(), (self.size, 4 * self.size))
+        dtype = MATMUL_DTYPES[self.matmul_dtype]
 
         def step(hc, xp):
-            h, c = _lstm_cell(w_h, hc[0], hc[1], xp)
+            h, c = _lstm_cell(w_h, hc[0], hc[1], xp, dtype)
             return (h, c), h
 
         carry, hs = lax.scan(step, carry, x_proj)
@@ -92,9 +102,9 @@ class RecurrentEncoder(nn.Module):
 
     def setup(self):
         c = self.config
-        self.obs_embed = nn.Dense(c.obs_embed)
-        self.action_embed = nn.Dense(c.action_embed)
-        self.core = GRU(c.rnn_size) if c.rnn == "gru" else LSTM(c.rnn_size)
+        self.obs_embed = dense(c.obs_embed, c.matmul_dtype)
+        self.action_embed = dense(c.action_embed, c.matmul_dtype)
+        self.core = (GRU if c.rnn == "gru" else LSTM)(c.rnn_size, c.matmul_dtype)
 
     def __call__(self, prev_action, obs, carry):
         (a, unflatten), (o, _) = flatten_leading(prev_action), flatten_leading(obs)
@@ -107,13 +117,14 @@ class GaussianHead(nn.Module):
 
     sizes: Sequence[int]
     action_size: int
+    matmul_dtype: str = "float32"
 
     @nn.compact
     def __call__(self, h):
         x, unflatten = flatten_leading(h)
-        x = MLP(tuple(self.sizes), activate_final=True)(x)
-        mean = nn.Dense(self.action_size, name="mean")(x)
-        log_std = nn.Dense(self.action_size, name="log_std")(x)
+        x = MLP(tuple(self.sizes), activate_final=True, matmul_dtype=self.matmul_dtype)(x)
+        mean = dense(self.action_size, self.matmul_dtype, name="mean")(x)
+        log_std = dense(self.action_size, self.matmul_dtype, name="log_std")(x)
         return unflatten(mean), unflatten(jnp.clip(log_std, LOG_STD_MIN, LOG_STD_MAX))
 
 
@@ -121,11 +132,13 @@ class TwinQ(nn.Module):
     """Two Q heads on the critic's hidden state and the current action: [2, ...] values."""
 
     sizes: Sequence[int]
+    matmul_dtype: str = "float32"
 
     @nn.compact
     def __call__(self, h, action):
         x, unflatten = flatten_leading(jnp.concatenate([h, action], -1))
-        qs = [unflatten(MLP(tuple(self.sizes) + (1,), name=f"q{i}")(x))[..., 0] for i in (1, 2)]
+        sizes = tuple(self.sizes) + (1,)
+        qs = [unflatten(MLP(sizes, matmul_dtype=self.matmul_dtype, name=f"q{i}")(x))[..., 0] for i in (1, 2)]
         return jnp.stack(qs)
 
 
@@ -179,9 +192,9 @@ class Networks(NamedTuple):
 def make_networks(config: NetworkConfig, obs_size: int, action_size: int) -> Networks:
     return Networks(
         actor_encoder=RecurrentEncoder(config),
-        policy_head=GaussianHead(config.head_sizes, action_size),
+        policy_head=GaussianHead(config.head_sizes, action_size, config.matmul_dtype),
         critic_encoder=RecurrentEncoder(config),
-        q_head=TwinQ(config.head_sizes),
+        q_head=TwinQ(config.head_sizes, config.matmul_dtype),
         obs_size=obs_size,
         action_size=action_size,
     )

@@ -35,6 +35,7 @@ def test_overrides_and_their_parsing():
     ({"train.batch_size": 0}, r"train\.batch_size must be positive"),
     ({"algo.gamma": 1.5}, r"algo\.gamma must be in \[0, 1\]"),
     ({"network.rnn": "transformer"}, r"network\.rnn must be 'gru' or 'lstm'"),
+    ({"network.matmul_dtype": "float16"}, r"network\.matmul_dtype must be one of float32, bfloat16"),
     ({"algo.name": "ppo2"}, r"unknown algorithm 'ppo2'; valid: cosil, sac"),
     ({"env.name": "cartpole"}, r"unknown environment 'cartpole'; registered: car_flag"),
     ({"train.updates_per_step": 0.3}, r"whole number"),
