@@ -10,6 +10,8 @@ from typing import Any
 # (MJX, Box2D, pybullet) are only needed when that domain is used.
 _REGISTRY = {
     "car_flag": "envs_mjx.car_flag:CarFlag",
+    "bumps_1d": "envs_mjx.bumps_1d:Bumps1D",
+    "bumps_2d": "envs_mjx.bumps_2d:Bumps2D",
 }
 
 
