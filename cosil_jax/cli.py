@@ -104,7 +104,7 @@ def _eval(args) -> int:
     import cosil_jax as cj
     from cosil_jax import checkpoint
     from cosil_jax.learner import make_learner
-    from cosil_jax.networks import make_networks
+    from cosil_jax.networks import networks_for_env
     from cosil_jax.train import final_params, make_evaluate
 
     run_dir = Path(args.run_dir)
@@ -113,7 +113,7 @@ def _eval(args) -> int:
     cfg = cj.load_config(run_dir / "config.yaml")
     seeds = json.loads((run_dir / "run.json").read_text())["seeds"]
     env = cj.make_env(cfg.env.name, **cfg.env.kwargs)
-    networks = make_networks(cfg.network, env.observation_size, env.action_size)
+    networks = networks_for_env(cfg.network, env)
     template = final_params(make_learner(networks, cfg, env.max_episode_steps).init(jax.random.PRNGKey(0)))
     evaluate = make_evaluate(cfg, args.episodes)  # one compile for all seeds
     for seed in seeds:

@@ -48,7 +48,8 @@ class AlgoConfig:
     init_alpha: float = 1.0
     autotune_alpha: bool = True  # false keeps alpha at init_alpha
     Dbar: float = 1.0  # COSIL divergence target
-    target_entropy: Optional[float] = None  # SAC; None means -|A|
+    target_entropy: Optional[float] = None  # SAC; None means -|A|, or beta log|A| when discrete
+    target_entropy_ratio: float = 0.7  # SAC-discrete's beta (the reference's default)
 
 
 @dataclasses.dataclass(frozen=True)

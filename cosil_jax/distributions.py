@@ -1,4 +1,5 @@
-"""The tanh-squashed Gaussian policy of SAC, as plain functions of (mean, log_std)."""
+"""Policy distributions as plain functions: the tanh-squashed Gaussian of SAC, of
+(mean, log_std), and the categorical policy of discrete actions, of logits."""
 import jax
 import jax.numpy as jnp
 
@@ -15,3 +16,12 @@ def tanh_gaussian_sample(key: jax.Array, mean: jax.Array, log_std: jax.Array):
 def tanh_gaussian_mode(mean: jax.Array) -> jax.Array:
     """The deterministic action used for evaluation."""
     return jnp.tanh(mean)
+
+
+def categorical_sample(key: jax.Array, logits: jax.Array) -> jax.Array:
+    """An int32 action index drawn from softmax(logits)."""
+    return jax.random.categorical(key, logits).astype(jnp.int32)
+
+
+def categorical_mode(logits: jax.Array) -> jax.Array:
+    return jnp.argmax(logits, axis=-1).astype(jnp.int32)

@@ -7,13 +7,15 @@ mu_0..mu_n; rows beyond n are padding. h_t is the RNN state after (a_{t-1}, o_t)
 One forward pass of each recurrent encoder serves every term: the actor's pass gives
 pi(h_t) for the actor loss and pi(h_{t+1}) for the target; the critic's pass gives
 Q(h_t, a_t) and, with its parameters held fixed, Q(h_t, a~_t) for the actor loss.
+Discrete actions (one-hot in the batch) replace the sampled actions by expectations
+under pi(h), as in SAC-discrete and SPEC D.2.
 """
 from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
 
-from cosil_jax.algorithms import Bonus, divergence
+from cosil_jax.algorithms import Bonus, cross_entropy, divergence
 from cosil_jax.config import AlgoConfig
 from cosil_jax.distributions import tanh_gaussian_sample
 from cosil_jax.networks import Networks
@@ -48,6 +50,28 @@ def masked_mean(x: jax.Array, mask: jax.Array) -> jax.Array:
     return jnp.sum(x * mask) / jnp.maximum(jnp.sum(mask), 1.0)
 
 
+def _continuous_terms(bonus: Bonus):
+    """(c, min Q) per step for a tanh-Gaussian policy, with a reparameterised sample."""
+
+    def terms(out, key, expert, q_of):
+        mean, log_std = out
+        action, log_prob = tanh_gaussian_sample(key, mean, log_std)
+        return bonus.continuous(mean, log_prob, expert), jnp.min(q_of(action), axis=0)
+
+    return terms
+
+
+def _discrete_terms(bonus: Bonus):
+    """(c, pi^T min Q) per step for a categorical policy: exact expectations over actions."""
+
+    def terms(logits, key, expert, q_of):
+        log_probs = jax.nn.log_softmax(logits)
+        probs = jnp.exp(log_probs)
+        return bonus.discrete(probs, log_probs, expert), jnp.sum(probs * jnp.min(q_of(None), axis=0), axis=-1)
+
+    return terms
+
+
 def make_actor_critic_loss(networks: Networks, cfg: AlgoConfig, bonus: Bonus):
     """Returns loss(trainable, target_critic, batch, key) -> (total, metrics).
 
@@ -55,7 +79,12 @@ def make_actor_critic_loss(networks: Networks, cfg: AlgoConfig, bonus: Bonus):
     to its own parameters only, so one backward pass yields all three gradients.
     """
     gamma = cfg.gamma
-    c_bar = bonus.target(cfg, networks.action_size)
+    c_bar = bonus.target(cfg, networks.action_size, networks.discrete)
+    terms = (_discrete_terms if networks.discrete else _continuous_terms)(bonus)
+
+    def q_of(params, hs):
+        """Twin Q at given actions, or over all actions (action None, discrete)."""
+        return lambda action: networks.q_all(params, hs) if action is None else networks.q(params, hs, action)
 
     def loss(trainable: Trainable, target_critic: dict, batch: Batch, key: jax.Array):
         steps, batch_size = batch.reward.shape
@@ -64,33 +93,34 @@ def make_actor_critic_loss(networks: Networks, cfg: AlgoConfig, bonus: Bonus):
         prev_action = previous_actions(batch.action)
         alpha = jnp.exp(trainable.log_alpha)
 
-        (mean, log_std), _ = networks.actor(
+        out, _ = networks.actor(
             trainable.actor, prev_action, batch.obs, networks.initial_carry((batch_size,))
         )
         key_pi, key_next = jax.random.split(key)
-        a_pi, log_pi = tanh_gaussian_sample(key_pi, mean, log_std)
-        a_next, log_next = tanh_gaussian_sample(key_next, sg(mean), sg(log_std))
-        c_pi = bonus.penalty(mean, log_pi, batch.expert_action)
-        # Row t+1 of the same pass is pi(h_{t+1}), compared with mu(s_{t+1}) (not mu(s_t)).
-        c_next = bonus.penalty(sg(mean), log_next, batch.expert_action)
-
         hs_q = networks.critic_hidden(trainable.critic, prev_action, batch.obs)
-        q = networks.q(trainable.critic, hs_q, batch.action)[:, :-1]
         hs_target = networks.critic_hidden(target_critic, prev_action, batch.obs)
-        q_next = jnp.min(networks.q(target_critic, hs_target, a_next), axis=0)
+        # The actor's terms see the critic with its parameters and hidden states held fixed.
+        c_pi, q_pi = terms(out, key_pi, batch.expert_action, q_of(sg(trainable.critic), sg(hs_q)))
+        # Row t+1 of the same actor pass is pi(h_{t+1}), compared with mu(s_{t+1}) (not mu(s_t)).
+        c_next, q_next = terms(sg(out), key_next, batch.expert_action, q_of(target_critic, hs_target))
+
+        q = networks.q(trainable.critic, hs_q, batch.action)[:, :-1]
         v_next = q_next - sg(alpha) * c_next
         y = sg(batch.reward[:-1] + gamma * (1.0 - batch.terminal[:-1]) * v_next[1:])
         critic_loss = jnp.sum(jax.vmap(lambda qi: masked_mean((qi - y) ** 2, mask))(q))
 
-        q_pi = jnp.min(networks.q(sg(trainable.critic), sg(hs_q), a_pi), axis=0)
         actor_loss = masked_mean((sg(alpha) * c_pi - q_pi)[:-1], mask)
         alpha_loss = masked_mean(alpha * sg(c_bar - c_pi)[:-1], mask)
 
+        if networks.discrete:
+            d = cross_entropy(batch.expert_action, jax.nn.log_softmax(out))
+        else:
+            d = divergence(batch.expert_action, out[0])
         metrics = {
             "critic_loss": critic_loss,
             "actor_loss": actor_loss,
             "alpha": alpha,
-            "divergence": masked_mean(divergence(batch.expert_action, mean)[:-1], mask),
+            "divergence": masked_mean(d[:-1], mask),
             "q": masked_mean(q[0], mask),
         }
         return critic_loss + actor_loss + alpha_loss, metrics

@@ -128,6 +128,34 @@ class GaussianHead(nn.Module):
         return unflatten(mean), unflatten(jnp.clip(log_std, LOG_STD_MIN, LOG_STD_MAX))
 
 
+class CategoricalHead(nn.Module):
+    """MLP [128, 128] to the logits of a categorical policy over |A| actions."""
+
+    sizes: Sequence[int]
+    action_size: int
+    matmul_dtype: str = "float32"
+
+    @nn.compact
+    def __call__(self, h):
+        x, unflatten = flatten_leading(h)
+        x = MLP(tuple(self.sizes), activate_final=True, matmul_dtype=self.matmul_dtype)(x)
+        return unflatten(dense(self.action_size, self.matmul_dtype, name="logits")(x))
+
+
+class DiscreteTwinQ(nn.Module):
+    """Two Q heads on the critic's hidden state giving all |A| values: [2, ..., A]."""
+
+    sizes: Sequence[int]
+    action_size: int
+    matmul_dtype: str = "float32"
+
+    @nn.compact
+    def __call__(self, h):
+        x, unflatten = flatten_leading(h)
+        sizes = tuple(self.sizes) + (self.action_size,)
+        return jnp.stack([unflatten(MLP(sizes, matmul_dtype=self.matmul_dtype, name=f"q{i}")(x)) for i in (1, 2)])
+
+
 class TwinQ(nn.Module):
     """Two Q heads on the critic's hidden state and the current action: [2, ...] values."""
 
@@ -143,14 +171,19 @@ class TwinQ(nn.Module):
 
 
 class Networks(NamedTuple):
-    """The modules of a recurrent actor-critic and the sizes they were built for."""
+    """The modules of a recurrent actor-critic and the sizes they were built for.
+
+    Continuous: a tanh-Gaussian policy (mean, log_std) and Q(h, a). Discrete: a
+    categorical policy (logits) and Q(h) over all actions; actions are one-hot vectors
+    wherever the networks see them (RNN input, Q selection)."""
 
     actor_encoder: RecurrentEncoder
-    policy_head: GaussianHead
+    policy_head: nn.Module
     critic_encoder: RecurrentEncoder
-    q_head: TwinQ
+    q_head: nn.Module
     obs_size: int
     action_size: int
+    discrete: bool = False
 
     def init(self, key: jax.Array) -> dict:
         k1, k2, k3, k4 = jax.random.split(key, 4)
@@ -165,7 +198,7 @@ class Networks(NamedTuple):
             },
             "critic": {
                 "encoder": self.critic_encoder.init(k3, act, obs, carry),
-                "head": self.q_head.init(k4, h, act),
+                "head": self.q_head.init(k4, h) if self.discrete else self.q_head.init(k4, h, act),
             },
         }
 
@@ -176,7 +209,8 @@ class Networks(NamedTuple):
         return zeros if config.rnn == "gru" else (zeros, zeros)
 
     def actor(self, params, prev_action, obs, carry):
-        """Policy parameters (mean, log_std) over a sequence, and the final RNN carry."""
+        """Policy parameters over a sequence ((mean, log_std), or logits when discrete),
+        and the final RNN carry."""
         hs, carry = self.actor_encoder.apply(params["encoder"], prev_action, obs, carry)
         return self.policy_head.apply(params["head"], hs), carry
 
@@ -186,15 +220,34 @@ class Networks(NamedTuple):
         return hs
 
     def q(self, params, hs, action):
+        """Twin Q(h, a) [2, ...]; for discrete actions `action` is one-hot."""
+        if self.discrete:
+            return jnp.sum(self.q_all(params, hs) * action, axis=-1)
         return self.q_head.apply(params["head"], hs, action)
 
+    def q_all(self, params, hs):
+        """Discrete only: twin Q(h) over every action, [2, ..., A]."""
+        return self.q_head.apply(params["head"], hs)
 
-def make_networks(config: NetworkConfig, obs_size: int, action_size: int) -> Networks:
+
+def make_networks(config: NetworkConfig, obs_size: int, action_size: int, discrete: bool = False) -> Networks:
+    if discrete:
+        policy_head = CategoricalHead(config.head_sizes, action_size, config.matmul_dtype)
+        q_head = DiscreteTwinQ(config.head_sizes, action_size, config.matmul_dtype)
+    else:
+        policy_head = GaussianHead(config.head_sizes, action_size, config.matmul_dtype)
+        q_head = TwinQ(config.head_sizes, config.matmul_dtype)
     return Networks(
         actor_encoder=RecurrentEncoder(config),
-        policy_head=GaussianHead(config.head_sizes, action_size, config.matmul_dtype),
+        policy_head=policy_head,
         critic_encoder=RecurrentEncoder(config),
-        q_head=TwinQ(config.head_sizes, config.matmul_dtype),
+        q_head=q_head,
         obs_size=obs_size,
         action_size=action_size,
+        discrete=discrete,
     )
+
+
+def networks_for_env(config: NetworkConfig, env) -> Networks:
+    """The networks for an environment's observation and action spaces."""
+    return make_networks(config, env.observation_size, env.action_size, env.discrete)

@@ -10,7 +10,7 @@ import jax.numpy as jnp
 from jax import lax
 
 from cosil_jax import buffer as buffer_lib
-from cosil_jax.distributions import tanh_gaussian_mode, tanh_gaussian_sample
+from cosil_jax.distributions import categorical_mode, categorical_sample, tanh_gaussian_mode, tanh_gaussian_sample
 from cosil_jax.networks import Networks
 
 
@@ -35,15 +35,23 @@ def initial_actor_state(networks: Networks, num_envs: int) -> ActorState:
     return ActorState(networks.initial_carry((num_envs,)), jnp.zeros((num_envs, networks.action_size)))
 
 
+def encode_action(networks: Networks, action: jax.Array) -> jax.Array:
+    """The action as the networks and the buffer see it: one-hot when discrete."""
+    return jax.nn.one_hot(action, networks.action_size) if networks.discrete else action
+
+
 def policy_step(networks: Networks, actor_params, actor: ActorState, obs, key, deterministic: bool):
-    """One action per env from the history summarised by the actor's RNN state."""
-    (mean, log_std), carry = networks.actor(actor_params, actor.prev_action[None], obs[None], actor.carry)
-    mean, log_std = mean[0], log_std[0]
-    if deterministic:
-        action = tanh_gaussian_mode(mean)
+    """One action per env from the history summarised by the actor's RNN state: the
+    env's action (an int32 index when discrete) and the updated actor state."""
+    out, carry = networks.actor(actor_params, actor.prev_action[None], obs[None], actor.carry)
+    out = jax.tree.map(lambda x: x[0], out)
+    if networks.discrete:
+        action = categorical_mode(out) if deterministic else categorical_sample(key, out)
+    elif deterministic:
+        action = tanh_gaussian_mode(out[0])
     else:
-        action, _ = tanh_gaussian_sample(key, mean, log_std)
-    return action, ActorState(carry, action)
+        action, _ = tanh_gaussian_sample(key, *out)
+    return action, ActorState(carry, encode_action(networks, action))
 
 
 def _where_done(done, new, old):
@@ -78,14 +86,18 @@ def collect_step(env, networks: Networks, actor_params, c: Collector, key, rando
     action, actor = policy_step(networks, actor_params, c.actor, s.obs, key_act, deterministic=False)
     if random_actions:
         # The RNN still reads the history, so that the policy can take over mid-episode.
-        action = jax.random.uniform(key_random, action.shape, minval=-1.0, maxval=1.0)
-        actor = actor._replace(prev_action=action)
+        if networks.discrete:
+            action = jax.random.randint(key_random, action.shape, 0, networks.action_size)
+        else:
+            action = jax.random.uniform(key_random, action.shape, minval=-1.0, maxval=1.0)
+        actor = actor._replace(prev_action=encode_action(networks, action))
     nxt = jax.vmap(env.step)(s, action)
     terminal = nxt.done * (1.0 - nxt.info["truncation"])
     buf = buffer_lib.write_step(
         c.buffer, c.slot, c.t,
-        s.obs, s.info["privileged_state"], s.info["expert_action"], action, nxt.reward, terminal,
-        nxt.obs, nxt.info["privileged_state"], nxt.info["expert_action"],
+        s.obs, s.info["privileged_state"], encode_action(networks, s.info["expert_action"]), actor.prev_action,
+        nxt.reward, terminal,
+        nxt.obs, nxt.info["privileged_state"], encode_action(networks, nxt.info["expert_action"]),
     )
     done = nxt.done > 0
     buf, slot = buffer_lib.finish_episodes(buf, c.slot, c.t + 1, done)

@@ -24,7 +24,7 @@ from cosil_jax import rollout
 from cosil_jax.config import Config
 from cosil_jax.envs import make_env
 from cosil_jax.learner import LearnerState, make_learner
-from cosil_jax.networks import make_networks
+from cosil_jax.networks import networks_for_env
 
 
 class TrainOutput(NamedTuple):
@@ -75,7 +75,7 @@ def final_params(learner: LearnerState) -> dict:
 
 def make_train(cfg: Config, reporter: Optional[Reporter] = None) -> Callable[[jax.Array], TrainOutput]:
     env = make_env(cfg.env.name, **cfg.env.kwargs)
-    networks = make_networks(cfg.network, env.observation_size, env.action_size)
+    networks = networks_for_env(cfg.network, env)
     learner = make_learner(networks, cfg, env.max_episode_steps)
     shape = run_shape(cfg, env.max_episode_steps)
     tc = cfg.train
@@ -146,7 +146,7 @@ def make_train(cfg: Config, reporter: Optional[Reporter] = None) -> Callable[[ja
 def make_evaluate(cfg: Config, num_episodes: int = 100) -> Callable[[dict, jax.Array], dict]:
     """A compiled-once evaluator: (params, key) -> {"success": ..., "return": ...}."""
     env = make_env(cfg.env.name, **cfg.env.kwargs)
-    networks = make_networks(cfg.network, env.observation_size, env.action_size)
+    networks = networks_for_env(cfg.network, env)
     run = jax.jit(lambda p, k: rollout.evaluate_policy(env, networks, p, k, num_episodes))
     return lambda params, key: {k: float(v) for k, v in run(params["actor"], key).items()}
 

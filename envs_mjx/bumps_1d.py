@@ -80,15 +80,19 @@ class Bumps1D(Env):
         bumps = jnp.asarray(LAYOUTS)[jax.random.randint(key_layout, (), 0, len(LAYOUTS))]
         gap = jax.random.randint(key_gap, (), 0, 3)
         low, high = start_gap_bounds(bumps)[gap]
-        x = jax.random.randint(key_x, (), low, high + 1)
+        return self.reset_to(jax.random.randint(key_x, (), low, high + 1), bumps)
+
+    def reset_to(self, x: jax.Array, bumps: jax.Array) -> State:
+        """The initial state with the gripper at cell x and the bumps at cells `bumps` [2]."""
+        x, bumps = jnp.asarray(x, jnp.int32), jnp.asarray(bumps, jnp.int32)
         data = self._data0.replace(
             qpos=jnp.zeros(2).at[0].set(x * CELL), mocap_pos=self._bump_pos(bumps))
         info = {
-            "x": x.astype(jnp.int32),
+            "x": x,
             "bumps": bumps,
             "finger": jnp.asarray(NEUTRAL, jnp.int32),
             "last_action": jnp.asarray(-1, jnp.int32),
-            "started_between": gap == 1,
+            "started_between": (bumps[0] < x) & (x < bumps[1]),
             "straight_run": jnp.ones((), bool),  # every action so far moved right
             "steps": jnp.zeros((), jnp.int32),
             "truncation": jnp.zeros(()),

@@ -69,7 +69,12 @@ class Bumps2D(Env):
         bumps = jnp.asarray(LAYOUTS)[jax.random.randint(key_layout, (), 0, len(LAYOUTS))]
         cells = jnp.asarray(_CELLS, jnp.int32)
         free = ~jnp.any(jnp.all(cells[:, None] == bumps[None], axis=-1), axis=-1)
-        cell = cells[jax.random.choice(key_start, len(_CELLS), p=free / jnp.sum(free))]
+        return self.reset_to(cells[jax.random.choice(key_start, len(_CELLS), p=free / jnp.sum(free))], bumps)
+
+    def reset_to(self, cell: jax.Array, bumps: jax.Array) -> State:
+        """The initial state with the gripper at `cell` [2] and the bigger and smaller
+        bumps at `bumps` [2, 2]."""
+        cell, bumps = jnp.asarray(cell, jnp.int32), jnp.asarray(bumps, jnp.int32)
         data = self._data0.replace(qpos=jnp.zeros(4).at[:2].set(cell * CELL), mocap_pos=self._bump_pos(bumps))
         info = {
             "cell": cell,

@@ -20,6 +20,7 @@ GAMMA, ALPHA = 0.9, 0.5
 
 class StubNetworks(NamedTuple):
     action_size: int = 1
+    discrete: bool = False
 
     def initial_carry(self, batch_shape):
         return jnp.zeros(batch_shape + (1,))

@@ -1,0 +1,34 @@
+# COSIL on Bumps-1D with the reference settings (SPEC 4): gamma 0.9, lr 3e-4,
+# alpha lr 1.0e-3, Dbar 1.0 (cross-entropy to the one-hot expert action), batch 32
+# episodes, GRU(128), one update per env step.
+# The reference budget is 500 episodes (at most 100 steps each); issue 3 asks for success within 50000 env steps.
+env:
+  name: bumps_1d
+network:
+  rnn: gru
+  rnn_size: 128
+  obs_embed: 32
+  action_embed: 8
+  head_sizes: [128, 128]
+algo:
+  name: cosil
+  gamma: 0.9
+  actor_lr: 3.0e-4
+  critic_lr: 3.0e-4
+  alpha_lr: 1.0e-3
+  tau: 0.005
+  init_alpha: 1.0
+  autotune_alpha: true
+  Dbar: 1.0
+train:
+  total_env_steps: 50000
+  num_envs: 1
+  steps_per_iteration: 1
+  updates_per_step: 1.0
+  batch_size: 32
+  buffer_size: 1000000
+  random_init_episodes: 5
+  eval_every: 2500
+  num_eval_episodes: 20
+  length_buckets: 4
+seed: 0
