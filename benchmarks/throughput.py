@@ -1,4 +1,4 @@
-"""Throughput of the MJX Car-Flag, time of one jitted update, and a fixed COSIL run.
+"""Throughput of the MJX envs, time of one jitted update, and a fixed COSIL run.
 
     python benchmarks/throughput.py            # everything (the 10k-step run takes a while)
     python benchmarks/throughput.py --quick    # env and update timings only
@@ -32,18 +32,24 @@ def timed(fn, *args, repeats):
     return sorted(times)[len(times) // 2]
 
 
-def env_throughput(num_envs: int, steps: int = 160) -> float:
-    env = cj.make_env("car_flag")
+def env_throughput(name: str, num_envs: int, steps: int) -> float:
+    """Env steps/s of `steps` vmapped env.step calls with uniformly random actions."""
+    env = cj.make_env(name)
+
+    def random_action(key):
+        if env.discrete:
+            return jax.random.randint(key, (num_envs,), 0, env.action_size)
+        return jax.random.uniform(key, (num_envs, env.action_size), minval=-1, maxval=1)
 
     def run(key):
         state = jax.vmap(env.reset)(jax.random.split(key, num_envs))
 
         def step(s, k):
-            return jax.vmap(env.step)(s, jax.random.uniform(k, (num_envs, 1), minval=-1, maxval=1)), None
+            return jax.vmap(env.step)(s, random_action(k)), None
 
         return jax.lax.scan(step, state, jax.random.split(key, steps))[0].obs
 
-    seconds = timed(jax.jit(run), jax.random.PRNGKey(0), repeats=5)
+    seconds = timed(jax.jit(run), jax.random.PRNGKey(0), repeats=3)
     return num_envs * steps / seconds
 
 
@@ -101,7 +107,11 @@ def main():
     print(f"jax {jax.__version__} on {jax.devices()[0].platform}")
     print("\nMJX Car-Flag, 160 steps of vmapped env.step (random actions):")
     for n in (1, 64, 256):
-        print(f"  {n:4d} envs: {env_throughput(n):12,.0f} env steps/s")
+        print(f"  {n:4d} envs: {env_throughput('car_flag', n, 160):12,.0f} env steps/s")
+    for name in ("bumps_1d", "bumps_2d"):
+        print(f"\nMJX {name}, 10 steps of vmapped env.step (random actions; 200 MJX substeps per step):")
+        for n in (1, 64):
+            print(f"  {n:4d} envs: {env_throughput(name, n, 10):12,.0f} env steps/s")
 
     print("\nOne jitted COSIL update, B=32 episodes, GRU(128), reference networks "
           "(min / median of 20 alternated calls):")
