@@ -142,32 +142,21 @@ class CategoricalHead(nn.Module):
         return unflatten(dense(self.action_size, self.matmul_dtype, name="logits")(x))
 
 
-class DiscreteTwinQ(nn.Module):
-    """Two Q heads on the critic's hidden state giving all |A| values: [2, ..., A]."""
-
-    sizes: Sequence[int]
-    action_size: int
-    matmul_dtype: str = "float32"
-
-    @nn.compact
-    def __call__(self, h):
-        x, unflatten = flatten_leading(h)
-        sizes = tuple(self.sizes) + (self.action_size,)
-        return jnp.stack([unflatten(MLP(sizes, matmul_dtype=self.matmul_dtype, name=f"q{i}")(x)) for i in (1, 2)])
-
-
 class TwinQ(nn.Module):
-    """Two Q heads on the critic's hidden state and the current action: [2, ...] values."""
+    """Two Q heads on the critic's hidden state. Continuous (num_values None): the current
+    action is an input and each head gives one value, [2, ...]. Discrete: the hidden
+    state alone, and each head gives all num_values = |A| values, [2, ..., A]."""
 
     sizes: Sequence[int]
     matmul_dtype: str = "float32"
+    num_values: int | None = None
 
     @nn.compact
-    def __call__(self, h, action):
-        x, unflatten = flatten_leading(jnp.concatenate([h, action], -1))
-        sizes = tuple(self.sizes) + (1,)
-        qs = [unflatten(MLP(sizes, matmul_dtype=self.matmul_dtype, name=f"q{i}")(x))[..., 0] for i in (1, 2)]
-        return jnp.stack(qs)
+    def __call__(self, h, action=None):
+        x, unflatten = flatten_leading(h if action is None else jnp.concatenate([h, action], -1))
+        sizes = tuple(self.sizes) + (self.num_values or 1,)
+        qs = [unflatten(MLP(sizes, matmul_dtype=self.matmul_dtype, name=f"q{i}")(x)) for i in (1, 2)]
+        return jnp.stack(qs) if self.num_values else jnp.stack(qs)[..., 0]
 
 
 class Networks(NamedTuple):
@@ -233,7 +222,7 @@ class Networks(NamedTuple):
 def make_networks(config: NetworkConfig, obs_size: int, action_size: int, discrete: bool = False) -> Networks:
     if discrete:
         policy_head = CategoricalHead(config.head_sizes, action_size, config.matmul_dtype)
-        q_head = DiscreteTwinQ(config.head_sizes, action_size, config.matmul_dtype)
+        q_head = TwinQ(config.head_sizes, config.matmul_dtype, num_values=action_size)
     else:
         policy_head = GaussianHead(config.head_sizes, action_size, config.matmul_dtype)
         q_head = TwinQ(config.head_sizes, config.matmul_dtype)

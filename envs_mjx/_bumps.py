@@ -10,17 +10,32 @@ move are what the environment discretises into the observed finger angle.
 """
 import jax
 import jax.numpy as jnp
+from brax.envs.base import Env
 from jax import lax
 
-from envs_mjx._mjx import mjx
+from envs_mjx._mjx import load_model, mjx
 
 MOVE_SUBSTEPS = 100
 SETTLE_SUBSTEPS = 100
 SOFT_STIFFNESS = 0.05  # N m / rad: rides over a bump, deflected
 HARD_STIFFNESS = 5.0  # N m / rad: stays nearly straight
-BASE_HEIGHT = 0.1  # z of the hinge; the finger hangs 0.06 below it
 # About a hinge: armature 1e-4 plus a 0.01 kg rod of 0.06 m (m l^2 / 3), for the damping.
 FINGER_INERTIA = 1e-4 + 0.01 * 0.06 ** 2 / 3
+
+
+class BumpsEnv(Env):
+    """What the Bumps domains share: their MJX model, initial data and bump heights."""
+
+    discrete = True
+
+    def __init__(self, asset: str):
+        mj_model, self._model = load_model(asset)
+        self._data0 = mjx.make_data(self._model)
+        self._bump_height = jnp.asarray([mj_model.body(f"bump{i}").pos[2] for i in (1, 2)], jnp.float32)
+
+    @property
+    def backend(self) -> str:
+        return "mjx"
 
 
 def move(model, data, base_to: jax.Array, mocap_to: jax.Array, stiffness: jax.Array):

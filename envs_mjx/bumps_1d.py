@@ -13,10 +13,9 @@ import itertools
 import jax
 import jax.numpy as jnp
 import numpy as np
-from brax.envs.base import Env, State
+from brax.envs.base import State
 
 from envs_mjx import _bumps
-from envs_mjx._mjx import load_model, mjx
 
 NUM_CELLS = 15  # gripper positions 0..14
 CELL = 0.05  # metres per cell (see the MJCF file for why)
@@ -47,7 +46,7 @@ def start_gap_bounds(bumps: jax.Array) -> jax.Array:
     return jnp.array([[0, b1 - 1], [b1 + 1, b2 - 1], [b2 + 1, NUM_CELLS - 1]])
 
 
-class Bumps1D(Env):
+class Bumps1D(_bumps.BumpsEnv):
     """Brax-protocol Bumps-1D whose finger physics runs in MJX.
 
     Args:
@@ -59,18 +58,11 @@ class Bumps1D(Env):
     observation_size = 3  # (x / 14, finger class / 2, last action / 3, -1/3 at reset)
     state_size = 4  # (x / 14, finger class / 2, bump1 / 14, bump2 / 14)
     action_size = 4
-    discrete = True
     max_episode_steps = MAX_EPISODE_STEPS
 
     def __init__(self, withhold_straight_run: bool = True):
         self.withhold_straight_run = bool(withhold_straight_run)
-        mj_model, self._model = load_model("bumps_1d.xml")
-        self._data0 = mjx.make_data(self._model)
-        self._bump_height = jnp.asarray([mj_model.body(f"bump{i}").pos[2] for i in (1, 2)], jnp.float32)
-
-    @property
-    def backend(self) -> str:
-        return "mjx"
+        super().__init__("bumps_1d.xml")
 
     def _bump_pos(self, bumps: jax.Array) -> jax.Array:
         return jnp.stack([bumps * CELL, jnp.zeros(2), self._bump_height], axis=-1).astype(jnp.float32)

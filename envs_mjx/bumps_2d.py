@@ -13,10 +13,9 @@ import itertools
 import jax
 import jax.numpy as jnp
 import numpy as np
-from brax.envs.base import Env, State
+from brax.envs.base import State
 
 from envs_mjx import _bumps
-from envs_mjx._mjx import load_model, mjx
 
 GRID = 4
 CELL = 0.06  # metres per cell (see the MJCF file for why)
@@ -43,23 +42,16 @@ def expert_action(cell: jax.Array, bumps: jax.Array) -> jax.Array:
     return jnp.select([dx > 0, dx < 0, dy > 0, dy < 0], [RIGHT, LEFT, FORWARD, BACKWARD], STAY).astype(jnp.int32)
 
 
-class Bumps2D(Env):
+class Bumps2D(_bumps.BumpsEnv):
     """Brax-protocol Bumps-2D whose finger physics runs in MJX."""
 
     observation_size = 4  # (x / 3, y / 3, finger class / 4, last action / 4, -1/4 at reset)
     state_size = 7  # (x / 3, y / 3, finger class / 4, bump1 x, y / 3, bump2 x, y / 3)
     action_size = 5
-    discrete = True
     max_episode_steps = MAX_EPISODE_STEPS
 
     def __init__(self):
-        mj_model, self._model = load_model("bumps_2d.xml")
-        self._data0 = mjx.make_data(self._model)
-        self._bump_height = jnp.asarray([mj_model.body(f"bump{i}").pos[2] for i in (1, 2)], jnp.float32)
-
-    @property
-    def backend(self) -> str:
-        return "mjx"
+        super().__init__("bumps_2d.xml")
 
     def _bump_pos(self, bumps: jax.Array) -> jax.Array:
         return jnp.concatenate([bumps * CELL, self._bump_height[:, None]], axis=-1).astype(jnp.float32)
