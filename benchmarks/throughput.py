@@ -83,7 +83,7 @@ def make_update(length: int, buckets: int, matmul_dtype: str = "float32", batch_
     )
     update = jax.jit(learner.update)
     state = learner.init(key)
-    return lambda: update(state, batch, key)
+    return lambda: update(state, batch, key, jnp.float32(0.5))
 
 
 def fixed_run(env_steps: int):

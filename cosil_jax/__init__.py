@@ -5,11 +5,13 @@
     out = jax.jit(cj.make_train(cfg))(jax.random.PRNGKey(0))
 """
 import envs_mjx  # noqa: F401  (imports mujoco quietly before anything else does)
+from cosil_jax import envs
+from cosil_jax.adapters import from_brax, from_gymnax
 from cosil_jax.config import Config, ConfigError, load_config
-from cosil_jax.envs import make_env, registered_envs
+from cosil_jax.envs import make_env, register_env, registered_envs
 from cosil_jax.train import Reporter, TrainOutput, evaluate, make_train
 
 __all__ = [
-    "Config", "ConfigError", "Reporter", "TrainOutput", "evaluate", "load_config", "make_env",
-    "make_train", "registered_envs",
+    "Config", "ConfigError", "Reporter", "TrainOutput", "envs", "evaluate", "from_brax", "from_gymnax",
+    "load_config", "make_env", "make_train", "register_env", "registered_envs",
 ]

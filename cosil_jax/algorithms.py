@@ -1,59 +1,71 @@
-"""Algorithms as data: a name selects the bonus term of the shared actor-critic losses.
+"""Algorithms as data: a name selects a loss set, a behaviour policy and the few
+switches that tell them apart. The training loop never branches on the name.
 
-SAC and COSIL differ only in the per-step penalty c_t that alpha weighs (SPEC 2):
-  SAC:   c = log pi(a~|h)   (discrete: pi^T log pi)      alpha steers c toward -target_entropy
-  COSIL: c = D(mu(s), pi(h)) (discrete: -mu^T log pi)    alpha steers c toward Dbar
-The actor minimises alpha c - min Q, the critic target is min Qbar(h', a') - alpha c'
-(discrete: expectations under pi instead of a sampled a), and L_alpha = alpha (cbar - c):
-alpha grows while c is above its target.
+  sac      recurrent SAC (SAC-discrete for discrete actions)
+  cosil    SAC with the entropy bonus replaced by the imitation bonus -D (SPEC 2)
+  bc       the COIL objective D(mu(s), pi(h)) on the agent's own histories; no critic
+  dagger   the same loss, but the expert acts with probability beta (decaying)
+  bc2sac   BC for the first p_BC of the env steps (alpha frozen), then SAC
+  bc_sac   w_BC D + (1 - w_BC) L_SAC every update
+  advisor  w D + (1 - w) L_SAC with w = exp(-alpha_adv D(mu, pi_IL)) from an auxiliary
+           imitation-only head pi_IL (appendix eq. 8-9), off-policy on SAC
+  td3      recurrent TD3 (continuous actions only)
 """
-import math
 from typing import Callable, NamedTuple
 
 import jax.numpy as jnp
 
+from cosil_jax import exploration
 from cosil_jax.config import AlgoConfig
-from cosil_jax.distributions import tanh_gaussian_mode
+from cosil_jax.imitation_losses import make_imitation_loss
+from cosil_jax.losses import ENTROPY, IMITATION, make_actor_critic_loss
+from cosil_jax.td3_losses import make_td3_loss
 
 
-def divergence(expert_action, mean):
-    """Continuous D(mu(s), pi(h)): mean over action dims of (mu(s) - tanh(mean(h)))^2."""
-    return jnp.mean((expert_action - tanh_gaussian_mode(mean)) ** 2, axis=-1)
+class Algorithm(NamedTuple):
+    # (networks, algo config) -> loss(trainable, targets, batch, key, progress) -> (total, metrics)
+    make_loss: Callable
+    # the behaviour policy while collecting (cosil_jax/exploration.py)
+    explore: Callable = exploration.sample
+    # actor (and target) updates happen every policy_delay(cfg) updates; critics every update
+    policy_delay: Callable[[AlgoConfig], int] = lambda cfg: 1
+    # the actor carries an auxiliary imitation-only head pi_IL (ADVISOR)
+    il_head: bool = False
+    discrete: bool = True  # defined for discrete action spaces
+    uses_expert: bool = True  # reads mu(s) (SAC and TD3 do not)
 
 
-def cross_entropy(expert_one_hot, log_probs):
-    """Discrete D(mu(s), pi(h)) = -mu(s)^T log pi(h) for a one-hot expert action."""
-    return -jnp.sum(expert_one_hot * log_probs, axis=-1)
+def _in_bc_phase(cfg: AlgoConfig, progress):
+    return progress < cfg.p_bc
 
 
-class Bonus(NamedTuple):
-    # c_t from (policy mean, log pi of the sampled action, expert action).
-    continuous: Callable
-    # c_t from (pi(h) probabilities, log pi(h), one-hot expert action).
-    discrete: Callable
-    # cbar, the value alpha steers c toward, from (algo config, action size, discrete).
-    target: Callable[[AlgoConfig, int, bool], float]
-
-
-def _entropy_target(cfg: AlgoConfig, action_size: int, discrete: bool) -> float:
-    if cfg.target_entropy is not None:
-        target_entropy = cfg.target_entropy
-    elif discrete:
-        target_entropy = cfg.target_entropy_ratio * math.log(action_size)  # SAC-discrete: beta log|A|
-    else:
-        target_entropy = -float(action_size)
-    return -target_entropy
+def _actor_critic(bonus, **kwargs):
+    return lambda networks, cfg: make_actor_critic_loss(networks, cfg, bonus, **kwargs)
 
 
 ALGORITHMS = {
-    "sac": Bonus(
-        continuous=lambda mean, log_prob, expert: log_prob,
-        discrete=lambda probs, log_probs, expert: jnp.sum(probs * log_probs, axis=-1),
-        target=_entropy_target,
+    "sac": Algorithm(_actor_critic(ENTROPY), uses_expert=False),
+    "cosil": Algorithm(_actor_critic(IMITATION)),
+    "bc": Algorithm(lambda networks, cfg: make_imitation_loss(networks), explore=exploration.mode),
+    "dagger": Algorithm(lambda networks, cfg: make_imitation_loss(networks), explore=exploration.dagger),
+    "bc2sac": Algorithm(_actor_critic(
+        ENTROPY,
+        imitation_weight=lambda cfg, progress, d_il: jnp.asarray(_in_bc_phase(cfg, progress), jnp.float32),
+        alpha_frozen=_in_bc_phase,
+    )),
+    "bc_sac": Algorithm(_actor_critic(ENTROPY, imitation_weight=lambda cfg, progress, d_il: cfg.w_bc)),
+    "advisor": Algorithm(
+        _actor_critic(ENTROPY, imitation_weight=lambda cfg, progress, d_il: jnp.exp(-cfg.advisor_alpha * d_il)),
+        il_head=True,
     ),
-    "cosil": Bonus(
-        continuous=lambda mean, log_prob, expert: divergence(expert, mean),
-        discrete=lambda probs, log_probs, expert: cross_entropy(expert, log_probs),
-        target=lambda cfg, action_size, discrete: cfg.Dbar,
-    ),
+    "td3": Algorithm(make_td3_loss, explore=exploration.gaussian_noise, policy_delay=lambda cfg: cfg.policy_delay,
+                     discrete=False, uses_expert=False),
 }
+
+
+def get_algorithm(name: str) -> Algorithm:
+    if name not in ALGORITHMS:
+        raise ValueError(f"unknown algorithm {name!r}; valid: {', '.join(sorted(ALGORITHMS))}")
+    return ALGORITHMS[name]
+
+

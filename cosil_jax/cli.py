@@ -1,4 +1,5 @@
-"""The `cosil` command line: train a config over seeds, evaluate a finished run."""
+"""The `cosil` command line: train a config over seeds, compare algorithms on a domain,
+evaluate a finished run."""
 import argparse
 import json
 import signal
@@ -35,7 +36,19 @@ def _run_interruptibly(fn):
     return box["result"]
 
 
-def _train(args) -> int:
+def _new_run_dir(out: Path) -> Path:
+    import cosil_jax as cj
+
+    if out.exists() and any(out.iterdir()):
+        raise cj.ConfigError(f"output directory {out} is not empty; choose another --out (nothing was overwritten)")
+    out.mkdir(parents=True, exist_ok=True)
+    return out
+
+
+def _sweep(cfg, num_seeds: int, out: Path, config_source: str, show_progress: bool):
+    """Trains cfg over num_seeds seeds as one vmapped run recorded in `out`.
+
+    Returns (exit code, summary dict or None)."""
     import jax
     import jax.numpy as jnp
 
@@ -43,25 +56,16 @@ def _train(args) -> int:
     from cosil_jax.reporting import RunReporter, TrainingInterrupted
     from cosil_jax.train import run_shape
 
-    overrides = dict(cj.config.parse_override(text) for text in args.set)
-    cfg = cj.load_config(args.config, overrides)
-    if args.seeds < 1:
-        raise cj.ConfigError(f"--seeds must be >= 1, got {args.seeds}")
-    out = Path(args.out or f"runs/{cfg.env.name}_{cfg.algo.name}_{time.strftime('%Y%m%d-%H%M%S')}")
-    if out.exists() and any(out.iterdir()):
-        raise cj.ConfigError(f"output directory {out} is not empty; choose another --out (nothing was overwritten)")
-    out.mkdir(parents=True, exist_ok=True)
-    seeds = [cfg.seed + i for i in range(args.seeds)]
+    seeds = [cfg.seed + i for i in range(num_seeds)]
     (out / "config.yaml").write_text(yaml.safe_dump(cfg.to_dict(), sort_keys=False))
-    (out / "run.json").write_text(json.dumps({"seeds": seeds, "config_source": str(args.config)}, indent=2))
+    (out / "run.json").write_text(json.dumps({"seeds": seeds, "config_source": config_source}, indent=2))
 
-    env = cj.make_env(cfg.env.name, **cfg.env.kwargs)
-    shape = run_shape(cfg, env.max_episode_steps)
+    shape = run_shape(cfg, cj.envs.env_spec(cfg.env.name).max_episode_steps)
     total_iterations = shape.num_evals * shape.iterations_per_eval
     total_steps = cfg.train.total_env_steps + shape.warmup_steps * cfg.train.num_envs
     keys = jnp.stack([jax.random.PRNGKey(s) for s in seeds])
     reporter = RunReporter(out, list(keys), seeds, total_steps, progress_every=max(1, total_iterations // 200),
-                           show_progress=not args.no_progress)
+                           show_progress=show_progress)
     train = cj.make_train(cfg, reporter.reporter)
     run = jax.jit(jax.vmap(train)) if len(seeds) > 1 else jax.jit(train)
 
@@ -78,11 +82,11 @@ def _train(args) -> int:
         reporter.close()
         if reporter.error is not None:
             print(f"error: {reporter.error}", file=sys.stderr)
-            return 1
+            return 1, None
         if reporter.stop_requested or isinstance(error, (TrainingInterrupted, KeyboardInterrupt)):
             steps = reporter.last_checkpoint
             print(f"\ninterrupted; last checkpoints (env steps per seed): {steps} in {out}", file=sys.stderr)
-            return 130
+            return 130, None
         raise
     finally:
         signal.signal(signal.SIGINT, previous)
@@ -93,8 +97,107 @@ def _train(args) -> int:
     summary = {"seeds": seeds, "wall_seconds": wall, "final_eval_success": success.tolist(),
                "final_eval_return": returns.tolist()}
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
-    print(f"done in {wall:.0f} s: final eval success {success.tolist()} return {[round(r, 3) for r in returns.tolist()]}")
-    print(f"run directory: {out}")
+    return 0, summary
+
+
+def _overrides(args) -> dict:
+    import cosil_jax as cj
+
+    return dict(cj.config.parse_override(text) for text in args.set)
+
+
+def _check_seeds(seeds: int) -> None:
+    import cosil_jax as cj
+
+    if seeds < 1:
+        raise cj.ConfigError(f"--seeds must be >= 1, got {seeds}")
+
+
+def _train(args) -> int:
+    import cosil_jax as cj
+
+    cfg = cj.load_config(args.config, _overrides(args))
+    _check_seeds(args.seeds)
+    out = _new_run_dir(Path(args.out or f"runs/{cfg.env.name}_{cfg.algo.name}_{time.strftime('%Y%m%d-%H%M%S')}"))
+    code, summary = _sweep(cfg, args.seeds, out, str(args.config), show_progress=not args.no_progress)
+    if code == 0:
+        print(f"done in {summary['wall_seconds']:.0f} s: final eval success {summary['final_eval_success']} "
+              f"return {[round(r, 3) for r in summary['final_eval_return']]}")
+        print(f"run directory: {out}")
+    return code
+
+
+def _train_expert(args) -> int:
+    """Trains a Markovian policy on the privileged state and saves it as a state expert."""
+    import jax
+
+    import cosil_jax as cj
+    from cosil_jax import checkpoint
+    from cosil_jax.learner import make_learner
+    from cosil_jax.state_expert import save_expert
+    from cosil_jax.train import final_params, make_evaluate, networks_for
+
+    cfg = cj.load_config(args.config, _overrides(args))
+    if not cfg.env.observe_state or cfg.network.rnn != "none":
+        raise cj.ConfigError("a state expert observes the full state without memory: set env.observe_state: true "
+                             f"and network.rnn: none (got {cfg.env.observe_state} and {cfg.network.rnn!r})")
+    out = _new_run_dir(Path(args.out))
+    run_dir = out / "run"
+    run_dir.mkdir()
+    code, _ = _sweep(cfg, 1, run_dir, str(args.config), show_progress=not args.no_progress)
+    if code != 0:
+        return code
+    env = cj.envs.env_from_config(cfg.env)
+    template = final_params(make_learner(networks_for(cfg, env), cfg, env.max_episode_steps).init(jax.random.PRNGKey(0)))
+    directory = run_dir / f"seed_{cfg.seed}" / "checkpoints"
+    step = checkpoint.latest_step(directory)
+    params = checkpoint.restore(directory, template)
+    expert_dir = save_expert(out / "expert", cfg, params["actor"], step)
+    result = make_evaluate(cfg, args.episodes)(params, jax.random.PRNGKey(args.eval_seed))
+    report = {"env_steps": step, "episodes": args.episodes, "mean_return": result["return"],
+              "success": result["success"], "config_source": str(args.config)}
+    (out / "expert.json").write_text(json.dumps(report, indent=2))
+    print(f"expert saved in {expert_dir}: mean return {result['return']:.1f} over {args.episodes} episodes "
+          f"on the full state")
+    return 0
+
+
+def _compare(args) -> int:
+    import cosil_jax as cj
+    from cosil_jax import compare
+
+    algos = [a.strip() for a in args.algos.split(",") if a.strip()]
+    if not algos:
+        raise cj.ConfigError("--algos must name at least one algorithm, e.g. --algos cosil,sac,bc")
+    _check_seeds(args.seeds)
+    config_dir = Path(args.configs) / args.domain
+    available = sorted(p.stem for p in config_dir.glob("*.yaml"))
+    if not available:
+        raise cj.ConfigError(f"no configs for domain {args.domain!r} in {config_dir}; "
+                             f"domains with configs: {', '.join(sorted(p.name for p in Path(args.configs).iterdir() if p.is_dir()))}")
+    missing = [a for a in algos if a not in available]
+    if missing:
+        raise cj.ConfigError(f"no config for {', '.join(missing)} in {config_dir}; available: {', '.join(available)}")
+    overrides = _overrides(args)
+    configs = {a: cj.load_config(config_dir / f"{a}.yaml", overrides) for a in algos}  # all errors before any run
+    out = Path(args.out or f"runs/compare_{args.domain}_{time.strftime('%Y%m%d-%H%M%S')}")
+    out.mkdir(parents=True, exist_ok=True)
+    for algo, cfg in configs.items():
+        run_dir = out / algo
+        if (run_dir / "summary.json").is_file():
+            print(f"{algo}: reusing the finished run in {run_dir}")
+            continue
+        print(f"{algo}: training {args.seeds} seeds into {run_dir}")
+        code, _ = _sweep(cfg, args.seeds, _new_run_dir(run_dir), str(config_dir / f"{algo}.yaml"),
+                         show_progress=not args.no_progress)
+        if code != 0:
+            return code
+    metric = compare.metric_for(configs[algos[0]].env.name)
+    records = [compare.read_run(out / a) for a in algos]
+    table_md, table_csv = compare.write_table(records, out, metric)
+    figure = compare.plot_curves(records, out / "curves.png", metric, title=args.domain)
+    print((out / "comparison.md").read_text())
+    print(f"table: {table_md}, {table_csv}; figure: {figure}")
     return 0
 
 
@@ -104,16 +207,15 @@ def _eval(args) -> int:
     import cosil_jax as cj
     from cosil_jax import checkpoint
     from cosil_jax.learner import make_learner
-    from cosil_jax.networks import networks_for_env
-    from cosil_jax.train import final_params, make_evaluate
+    from cosil_jax.train import final_params, make_evaluate, networks_for
 
     run_dir = Path(args.run_dir)
     if not (run_dir / "config.yaml").is_file():
         raise cj.ConfigError(f"{run_dir} is not a run directory (no config.yaml)")
     cfg = cj.load_config(run_dir / "config.yaml")
     seeds = json.loads((run_dir / "run.json").read_text())["seeds"]
-    env = cj.make_env(cfg.env.name, **cfg.env.kwargs)
-    networks = networks_for_env(cfg.network, env)
+    env = cj.envs.env_from_config(cfg.env)
+    networks = networks_for(cfg, env)
     template = final_params(make_learner(networks, cfg, env.max_episode_steps).init(jax.random.PRNGKey(0)))
     evaluate = make_evaluate(cfg, args.episodes)  # one compile for all seeds
     for seed in seeds:
@@ -140,6 +242,26 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--out", help="run directory (default runs/<env>_<algo>_<time>)")
     train.add_argument("--no-progress", action="store_true", help="no progress bar")
     train.set_defaults(func=_train)
+    te = sub.add_parser("train-expert", help="train a Markovian state expert and save it")
+    te.add_argument("config", help="YAML config with env.observe_state: true and network.rnn: none")
+    te.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a config key")
+    te.add_argument("--out", required=True, help="folder for the run and the expert (expert/, expert.json)")
+    te.add_argument("--episodes", type=int, default=100, help="evaluation episodes of the final expert")
+    te.add_argument("--eval-seed", type=int, default=12345)
+    te.add_argument("--no-progress", action="store_true", help="no progress bar")
+    te.set_defaults(func=_train_expert)
+    cmp = sub.add_parser("compare", help="train several algorithms on one domain and compare them")
+    cmp.add_argument("domain", help="a folder of configs/, e.g. car_flag")
+    cmp.add_argument("--algos", default="cosil,sac,bc,bc2sac,bc_sac,advisor",
+                     help="comma-separated algorithms, each with configs/<domain>/<algo>.yaml")
+    cmp.add_argument("--seeds", type=int, default=4, help="seeds per algorithm, run as one vmapped sweep each")
+    cmp.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                     help="override a config key for every algorithm")
+    cmp.add_argument("--configs", default="configs", help="the folder holding <domain>/<algo>.yaml")
+    cmp.add_argument("--out", help="comparison directory (default runs/compare_<domain>_<time>); "
+                                   "algorithms already finished there are reused")
+    cmp.add_argument("--no-progress", action="store_true", help="no progress bars")
+    cmp.set_defaults(func=_compare)
     ev = sub.add_parser("eval", help="evaluate the checkpoints of a run directory")
     ev.add_argument("run_dir")
     ev.add_argument("--episodes", type=int, default=100)

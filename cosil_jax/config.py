@@ -5,7 +5,6 @@ dataclass field with a type; unknown keys, wrong types and impossible sizes rais
 ConfigError that names the key and what would be valid.
 """
 import dataclasses
-import inspect
 import math
 import types
 import typing
@@ -23,11 +22,14 @@ class ConfigError(ValueError):
 class EnvConfig:
     name: str = "car_flag"
     kwargs: dict = dataclasses.field(default_factory=dict)  # passed to the env constructor
+    # Observe the privileged state instead of the partial observation (Markovian agents
+    # such as the state expert, `cosil train-expert`).
+    observe_state: bool = False
 
 
 @dataclasses.dataclass(frozen=True)
 class NetworkConfig:
-    rnn: str = "gru"  # "gru" or "lstm"
+    rnn: str = "gru"  # "gru", "lstm", or "none" (a Markovian MLP: Markovian SAC, state experts)
     rnn_size: int = 128
     obs_embed: int = 32  # FC(dim(O), 32) + ReLU
     action_embed: int = 8  # FC(|A|, 8) + ReLU
@@ -50,6 +52,15 @@ class AlgoConfig:
     Dbar: float = 1.0  # COSIL divergence target
     target_entropy: Optional[float] = None  # SAC; None means -|A|, or beta log|A| when discrete
     target_entropy_ratio: float = 0.7  # SAC-discrete's beta (the reference's default)
+    # Baselines (SPEC 3; appendix G.2 grids in the comments).
+    p_bc: float = 0.1  # bc2sac: fraction of env steps trained with BC, grid {0.1, ..., 0.9}
+    w_bc: float = 0.5  # bc_sac: weight of the BC loss, grid {0.1, ..., 0.9}
+    advisor_alpha: float = 20.0  # advisor: w = exp(-advisor_alpha D(mu, pi_IL)), grid {4, 8, 16, 32}
+    dagger_decay_fraction: float = 0.5  # dagger: beta falls linearly from 1 to 0 over this fraction
+    exploration_noise: float = 0.1  # td3: std of the behaviour noise
+    target_noise: float = 0.2  # td3: std of the target policy smoothing noise
+    target_noise_clip: float = 0.5  # td3: the smoothing noise is clipped to +-this
+    policy_delay: int = 2  # td3: critic updates per actor and target update
 
 
 @dataclasses.dataclass(frozen=True)
@@ -193,20 +204,21 @@ def _require(ok: bool, message: str) -> None:
 def validate(cfg: Config) -> None:
     """Checks names against the registries and sizes against each other."""
     from cosil_jax.algorithms import ALGORITHMS
-    from cosil_jax.envs import env_spec
+    from cosil_jax.envs import env_options, env_spec
 
     try:
         spec = env_spec(cfg.env.name)
     except ValueError as error:
         raise ConfigError(f"env.name: {error}") from None
-    options = [name for name in inspect.signature(spec.__init__).parameters if name != "self"]
+    options = env_options(cfg.env.name)
     for key in cfg.env.kwargs:
         _require(key in options, f"env.kwargs: {cfg.env.name} has no option {key!r}; valid: {', '.join(options) or 'none'}")
     _require(
         cfg.algo.name in ALGORITHMS,
         f"algo.name: unknown algorithm {cfg.algo.name!r}; valid: {', '.join(sorted(ALGORITHMS))}",
     )
-    _require(cfg.network.rnn in ("gru", "lstm"), f"network.rnn must be 'gru' or 'lstm', got {cfg.network.rnn!r}")
+    _require(cfg.network.rnn in ("gru", "lstm", "none"),
+             f"network.rnn must be 'gru', 'lstm' or 'none', got {cfg.network.rnn!r}")
     from cosil_jax.precision import MATMUL_DTYPES
 
     _require(
@@ -222,6 +234,17 @@ def validate(cfg: Config) -> None:
     for key in ("actor_lr", "critic_lr", "alpha_lr", "init_alpha"):
         _require(getattr(a, key) > 0, f"algo.{key} must be positive, got {getattr(a, key)}")
     _require(a.Dbar >= 0, f"algo.Dbar must be >= 0, got {a.Dbar}")
+    for key in ("p_bc", "w_bc"):
+        _require(0.0 <= getattr(a, key) <= 1.0, f"algo.{key} must be in [0, 1], got {getattr(a, key)}")
+    _require(0.0 < a.dagger_decay_fraction <= 1.0,
+             f"algo.dagger_decay_fraction must be in (0, 1], got {a.dagger_decay_fraction}")
+    for key in ("advisor_alpha", "exploration_noise", "target_noise", "target_noise_clip"):
+        _require(getattr(a, key) >= 0, f"algo.{key} must be >= 0, got {getattr(a, key)}")
+    _require(a.policy_delay >= 1, f"algo.policy_delay must be >= 1, got {a.policy_delay}")
+    algorithm = ALGORITHMS[a.name]
+    _require(algorithm.discrete or not spec.discrete,
+             f"algo.name: {a.name} is defined for continuous actions only, and {cfg.env.name} is discrete; "
+             f"valid for it: {', '.join(sorted(n for n, al in ALGORITHMS.items() if al.discrete))}")
     t = cfg.train
     for key in ("total_env_steps", "num_envs", "steps_per_iteration", "batch_size", "eval_every",
                 "num_eval_episodes", "length_buckets", "buffer_size"):

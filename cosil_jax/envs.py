@@ -2,31 +2,75 @@
 
 Every environment exposes, besides reset/step, the sizes the networks need and, in
 `State.info`, the privileged state, the expert action mu(s) and a success flag.
+Domains register as "module:Class" (imported lazily, so that one domain's dependencies
+(MJX, Box2D, pybullet) are only needed when that domain is used); users add their own
+with `register_env(name, factory)` (cosil_jax/adapters.py builds such envs).
 """
 import importlib
-from typing import Any
+import inspect
+from typing import Any, Callable, Union
 
-# name -> "module:Class"; imported lazily so that one domain's dependencies
-# (MJX, Box2D, pybullet) are only needed when that domain is used.
-_REGISTRY = {
+_REGISTRY: dict[str, Union[str, Callable]] = {
     "car_flag": "envs_mjx.car_flag:CarFlag",
     "bumps_1d": "envs_mjx.bumps_1d:Bumps1D",
     "bumps_2d": "envs_mjx.bumps_2d:Bumps2D",
+    "lunarlander_p": "envs_py.lunar_lander:LunarLanderP",
+    "lunarlander_v": "envs_py.lunar_lander:LunarLanderV",
 }
+_SPECS: dict[str, Any] = {}  # built once for factories, whose sizes are only known on an instance
 
 
 def registered_envs() -> list[str]:
     return sorted(_REGISTRY)
 
 
-def env_spec(name: str) -> type:
-    """The environment class, whose class attributes give its sizes."""
+def register_env(name: str, factory: Callable) -> None:
+    """Makes make_env(name, **kwargs) call factory(**kwargs), e.g. an adapted gymnax env."""
+    if not callable(factory):
+        raise TypeError(f"register_env({name!r}, ...): the factory must be callable, got {factory!r}")
+    _REGISTRY[name] = factory
+    _SPECS.pop(name, None)
+
+
+def _entry(name: str):
     if name not in _REGISTRY:
         raise ValueError(f"unknown environment {name!r}; registered: {', '.join(registered_envs())}")
-    module, cls = _REGISTRY[name].split(":")
-    return getattr(importlib.import_module(module), cls)
+    entry = _REGISTRY[name]
+    if isinstance(entry, str):
+        module, cls = entry.split(":")
+        return getattr(importlib.import_module(module), cls)
+    return entry
+
+
+def env_spec(name: str):
+    """An object whose attributes give the env's sizes: the class of a built-in domain,
+    or an instance of a registered factory's env."""
+    entry = _entry(name)
+    if isinstance(entry, type):
+        return entry
+    if name not in _SPECS:
+        _SPECS[name] = entry()
+    return _SPECS[name]
+
+
+def env_options(name: str) -> list[str]:
+    """The keyword options of an env (the valid keys of env.kwargs)."""
+    entry = _entry(name)
+    target = entry.__init__ if isinstance(entry, type) else entry
+    return [p for p in inspect.signature(target).parameters if p != "self"]
 
 
 def make_env(name: str, **kwargs: Any):
     """Builds a registered environment, e.g. make_env("car_flag", reward_requires_zone=True)."""
-    return env_spec(name)(**kwargs)
+    return _entry(name)(**kwargs)
+
+
+def env_from_config(env_cfg):
+    """The env of a config's env section; observe_state exposes the privileged state as
+    the observation (Markovian agents such as the state expert)."""
+    env = make_env(env_cfg.name, **env_cfg.kwargs)
+    if env_cfg.observe_state:
+        from cosil_jax.adapters import FullyObserved
+
+        env = FullyObserved(env)
+    return env

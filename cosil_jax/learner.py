@@ -1,30 +1,38 @@
-"""One gradient update of the recurrent actor-critic: losses, Adam steps, Polyak targets."""
+"""One gradient update of a recurrent actor-critic: losses, Adam steps, Polyak targets.
+
+The algorithm (cosil_jax/algorithms.py) supplies the loss; the update is the same for
+all of them. Critics step every update; the actor and both targets step every
+policy_delay updates (TD3's delay; 1 for the others).
+"""
 from typing import Callable, NamedTuple
 
 import jax
 import jax.numpy as jnp
 import optax
 
-from cosil_jax.algorithms import ALGORITHMS
+from cosil_jax.algorithms import get_algorithm
 from cosil_jax.bucketing import bucket_sizes, length_bucketed
 from cosil_jax.config import Config
-from cosil_jax.losses import Batch, Trainable, make_actor_critic_loss
+from cosil_jax.losses import Batch, Targets, Trainable
 from cosil_jax.networks import Networks
 
 
 class LearnerState(NamedTuple):
     actor: dict
     critic: dict
+    target_actor: dict
     target_critic: dict
     log_alpha: jax.Array
     actor_opt: optax.OptState
     critic_opt: optax.OptState
     alpha_opt: optax.OptState
+    updates: jax.Array  # [] int32, updates done so far
 
 
 class Learner(NamedTuple):
     init: Callable[[jax.Array], LearnerState]
-    # update(state, batch-major Batch, key) -> (state, metrics)
+    # update(state, batch-major Batch, key, progress) -> (state, metrics); progress is
+    # the fraction of the run's env steps taken (BC2SAC's phase switch reads it)
     update: Callable
 
 
@@ -35,9 +43,15 @@ def time_major(batch: Batch, rows: int) -> Batch:
     )
 
 
+def _select(pred, new, old):
+    return jax.tree.map(lambda n, o: jnp.where(pred, n, o), new, old)
+
+
 def make_learner(networks: Networks, cfg: Config, max_episode_steps: int) -> Learner:
     algo = cfg.algo
-    loss_fn = make_actor_critic_loss(networks, algo, ALGORITHMS[algo.name])
+    algorithm = get_algorithm(algo.name)
+    loss_fn = algorithm.make_loss(networks, algo)
+    policy_delay = algorithm.policy_delay(algo)
     actor_tx = optax.adam(algo.actor_lr)
     critic_tx = optax.adam(algo.critic_lr)
     alpha_tx = optax.adam(algo.alpha_lr)
@@ -48,30 +62,39 @@ def make_learner(networks: Networks, cfg: Config, max_episode_steps: int) -> Lea
         return LearnerState(
             actor=params["actor"],
             critic=params["critic"],
+            target_actor=params["actor"],
             target_critic=params["critic"],
             log_alpha=log_alpha,
             actor_opt=actor_tx.init(params["actor"]),
             critic_opt=critic_tx.init(params["critic"]),
             alpha_opt=alpha_tx.init(log_alpha),
+            updates=jnp.zeros((), jnp.int32),
         )
 
-    def update_at(rows: int, state: LearnerState, batch: Batch, key: jax.Array):
+    def update_at(rows: int, state: LearnerState, batch: Batch, key: jax.Array, progress: jax.Array):
         trainable = Trainable(state.actor, state.critic, state.log_alpha)
-        grads, metrics = jax.grad(loss_fn, has_aux=True)(
-            trainable, state.target_critic, time_major(batch, rows), key
-        )
-        actor_step, actor_opt = actor_tx.update(grads.actor, state.actor_opt)
+        targets = Targets(state.target_actor, state.target_critic)
+        grads, metrics = jax.grad(loss_fn, has_aux=True)(trainable, targets, time_major(batch, rows), key, progress)
         critic_step, critic_opt = critic_tx.update(grads.critic, state.critic_opt)
-        actor = optax.apply_updates(state.actor, actor_step)
         critic = optax.apply_updates(state.critic, critic_step)
+        actor_step, actor_opt = actor_tx.update(grads.actor, state.actor_opt)
+        actor = optax.apply_updates(state.actor, actor_step)
         log_alpha, alpha_opt = state.log_alpha, state.alpha_opt
         if algo.autotune_alpha:
             alpha_step, alpha_opt = alpha_tx.update(grads.log_alpha, state.alpha_opt)
             log_alpha = optax.apply_updates(state.log_alpha, alpha_step)
-        target = optax.incremental_update(critic, state.target_critic, algo.tau)
+        target_actor = optax.incremental_update(actor, state.target_actor, algo.tau)
+        target_critic = optax.incremental_update(critic, state.target_critic, algo.tau)
+        if policy_delay > 1:
+            # The actor and the targets keep their old values between delayed steps.
+            delayed = state.updates % policy_delay == 0
+            actor, actor_opt, target_actor, target_critic = _select(
+                delayed, (actor, actor_opt, target_actor, target_critic),
+                (state.actor, state.actor_opt, state.target_actor, state.target_critic))
         metrics = dict(metrics, sequence_rows=jnp.float32(rows))  # the bucket this update paid for
-        return LearnerState(actor, critic, target, log_alpha, actor_opt, critic_opt, alpha_opt), metrics
+        return LearnerState(actor, critic, target_actor, target_critic, log_alpha, actor_opt, critic_opt,
+                            alpha_opt, state.updates + 1), metrics
 
     sizes = bucket_sizes(max_episode_steps + 1, cfg.train.length_buckets)
-    update = length_bucketed(update_at, sizes, rows_needed=lambda state, batch, key: jnp.max(batch.length) + 1)
+    update = length_bucketed(update_at, sizes, rows_needed=lambda state, batch, key, progress: jnp.max(batch.length) + 1)
     return Learner(init=init, update=update)

@@ -3,7 +3,7 @@
 Sequences are time-major, [T, B, ...]. The actor and the critic each own a recurrent
 encoder whose input at step t is (previous action, current observation).
 """
-from typing import Any, NamedTuple, Sequence
+from typing import Any, NamedTuple, Optional, Sequence
 
 import flax.linen as nn
 import jax
@@ -95,20 +95,40 @@ class LSTM(nn.Module):
         return hs, carry
 
 
+class Memoryless(nn.Module):
+    """FC(., size)+ReLU at each step in place of the RNN; the carry passes through
+    unchanged. With it the encoder is a Markovian MLP (network.rnn: none)."""
+
+    features: int
+    matmul_dtype: str = "float32"
+
+    @nn.compact
+    def __call__(self, xs, carry):
+        x, unflatten = flatten_leading(xs)
+        return unflatten(nn.relu(dense(self.features, self.matmul_dtype)(x))), carry
+
+
 class RecurrentEncoder(nn.Module):
-    """FC(dim(O), 32)+ReLU and FC(|A|, 8)+ReLU embeddings feeding a GRU or LSTM."""
+    """FC(dim(O), 32)+ReLU and FC(|A|, 8)+ReLU embeddings feeding a GRU or LSTM. With
+    rnn "none" the observation embedding alone feeds a memoryless layer: no history,
+    not even the previous action."""
 
     config: NetworkConfig
 
     def setup(self):
         c = self.config
         self.obs_embed = dense(c.obs_embed, c.matmul_dtype)
-        self.action_embed = dense(c.action_embed, c.matmul_dtype)
-        self.core = (GRU if c.rnn == "gru" else LSTM)(c.rnn_size, c.matmul_dtype)
+        if c.rnn == "none":
+            self.core = Memoryless(c.rnn_size, c.matmul_dtype)
+        else:
+            self.action_embed = dense(c.action_embed, c.matmul_dtype)
+            self.core = (GRU if c.rnn == "gru" else LSTM)(c.rnn_size, c.matmul_dtype)
 
     def __call__(self, prev_action, obs, carry):
         (a, unflatten), (o, _) = flatten_leading(prev_action), flatten_leading(obs)
-        x = jnp.concatenate([nn.relu(self.action_embed(a)), nn.relu(self.obs_embed(o))], -1)
+        x = nn.relu(self.obs_embed(o))
+        if self.config.rnn != "none":
+            x = jnp.concatenate([nn.relu(self.action_embed(a)), x], -1)
         return self.core(unflatten(x), carry)
 
 
@@ -173,18 +193,24 @@ class Networks(NamedTuple):
     obs_size: int
     action_size: int
     discrete: bool = False
+    # ADVISOR's auxiliary imitation-only policy head pi_IL on the actor's hidden state.
+    il_head: Optional[nn.Module] = None
+
+    @property
+    def has_il_head(self) -> bool:
+        return self.il_head is not None
 
     def init(self, key: jax.Array) -> dict:
-        k1, k2, k3, k4 = jax.random.split(key, 4)
+        k1, k2, k3, k4, k5 = jax.random.split(key, 5)
         obs = jnp.zeros((1, 1, self.obs_size))
         act = jnp.zeros((1, 1, self.action_size))
         carry = self.initial_carry((1,))
         h = jnp.zeros((1, 1, self.actor_encoder.config.rnn_size))
+        actor = {"encoder": self.actor_encoder.init(k1, act, obs, carry), "head": self.policy_head.init(k2, h)}
+        if self.has_il_head:
+            actor["il_head"] = self.il_head.init(k5, h)
         return {
-            "actor": {
-                "encoder": self.actor_encoder.init(k1, act, obs, carry),
-                "head": self.policy_head.init(k2, h),
-            },
+            "actor": actor,
             "critic": {
                 "encoder": self.critic_encoder.init(k3, act, obs, carry),
                 "head": self.q_head.init(k4, h) if self.discrete else self.q_head.init(k4, h, act),
@@ -195,13 +221,24 @@ class Networks(NamedTuple):
         """Zero RNN state: an array for a GRU, an (h, c) pair for an LSTM."""
         config = self.actor_encoder.config
         zeros = jnp.zeros(batch_shape + (config.rnn_size,))
-        return zeros if config.rnn == "gru" else (zeros, zeros)
+        return (zeros, zeros) if config.rnn == "lstm" else zeros
 
     def actor(self, params, prev_action, obs, carry):
         """Policy parameters over a sequence ((mean, log_std), or logits when discrete),
         and the final RNN carry."""
-        hs, carry = self.actor_encoder.apply(params["encoder"], prev_action, obs, carry)
-        return self.policy_head.apply(params["head"], hs), carry
+        hs, carry = self.actor_hidden(params, prev_action, obs, carry)
+        return self.policy(params, hs), carry
+
+    def actor_hidden(self, params, prev_action, obs, carry):
+        """The actor's RNN states h_t over a sequence, and the final carry."""
+        return self.actor_encoder.apply(params["encoder"], prev_action, obs, carry)
+
+    def policy(self, params, hs):
+        return self.policy_head.apply(params["head"], hs)
+
+    def il_policy(self, params, hs):
+        """pi_IL(h) of ADVISOR, in the same form as `policy`."""
+        return self.il_head.apply(params["il_head"], hs)
 
     def critic_hidden(self, params, prev_action, obs):
         batch_shape = obs.shape[1:-1]
@@ -219,13 +256,11 @@ class Networks(NamedTuple):
         return self.q_head.apply(params["head"], hs)
 
 
-def make_networks(config: NetworkConfig, obs_size: int, action_size: int, discrete: bool = False) -> Networks:
-    if discrete:
-        policy_head = CategoricalHead(config.head_sizes, action_size, config.matmul_dtype)
-        q_head = TwinQ(config.head_sizes, config.matmul_dtype, num_values=action_size)
-    else:
-        policy_head = GaussianHead(config.head_sizes, action_size, config.matmul_dtype)
-        q_head = TwinQ(config.head_sizes, config.matmul_dtype)
+def make_networks(config: NetworkConfig, obs_size: int, action_size: int, discrete: bool = False,
+                  il_head: bool = False) -> Networks:
+    head = CategoricalHead if discrete else GaussianHead
+    policy_head = head(config.head_sizes, action_size, config.matmul_dtype)
+    q_head = TwinQ(config.head_sizes, config.matmul_dtype, num_values=action_size if discrete else None)
     return Networks(
         actor_encoder=RecurrentEncoder(config),
         policy_head=policy_head,
@@ -234,9 +269,10 @@ def make_networks(config: NetworkConfig, obs_size: int, action_size: int, discre
         obs_size=obs_size,
         action_size=action_size,
         discrete=discrete,
+        il_head=head(config.head_sizes, action_size, config.matmul_dtype) if il_head else None,
     )
 
 
-def networks_for_env(config: NetworkConfig, env) -> Networks:
+def networks_for_env(config: NetworkConfig, env, il_head: bool = False) -> Networks:
     """The networks for an environment's observation and action spaces."""
-    return make_networks(config, env.observation_size, env.action_size, env.discrete)
+    return make_networks(config, env.observation_size, env.action_size, env.discrete, il_head)

@@ -3,14 +3,14 @@
 The policy carries its RNN state across steps; at an episode's end the env is reset in
 place (its terminal observation is stored first) and the RNN state is zeroed.
 """
-from typing import Any, NamedTuple
+from typing import Any, Callable, NamedTuple
 
 import jax
 import jax.numpy as jnp
 from jax import lax
 
 from cosil_jax import buffer as buffer_lib
-from cosil_jax.distributions import categorical_mode, categorical_sample, tanh_gaussian_mode, tanh_gaussian_sample
+from cosil_jax.exploration import policy_mode
 from cosil_jax.networks import Networks
 
 
@@ -40,17 +40,12 @@ def encode_action(networks: Networks, action: jax.Array) -> jax.Array:
     return jax.nn.one_hot(action, networks.action_size) if networks.discrete else action
 
 
-def policy_step(networks: Networks, actor_params, actor: ActorState, obs, key, deterministic: bool):
+def policy_step(networks: Networks, actor_params, actor: ActorState, obs, choose: Callable):
     """One action per env from the history summarised by the actor's RNN state: the
-    env's action (an int32 index when discrete) and the updated actor state."""
+    env's action (an int32 index when discrete), chosen by choose(policy head output),
+    and the updated actor state."""
     out, carry = networks.actor(actor_params, actor.prev_action[None], obs[None], actor.carry)
-    out = jax.tree.map(lambda x: x[0], out)
-    if networks.discrete:
-        action = categorical_mode(out) if deterministic else categorical_sample(key, out)
-    elif deterministic:
-        action = tanh_gaussian_mode(out[0])
-    else:
-        action, _ = tanh_gaussian_sample(key, *out)
+    action = choose(jax.tree.map(lambda x: x[0], out))
     return action, ActorState(carry, encode_action(networks, action))
 
 
@@ -60,6 +55,20 @@ def _where_done(done, new, old):
         return jnp.where(done.reshape(done.shape + (1,) * (n.ndim - 1)), n, o)
 
     return jax.tree.map(pick, new, old)
+
+
+def reset_where(env, done, state, key):
+    """Restarts the envs whose episode ended. A host env (cosil_jax/bridge.py) resets
+    those instances in place; a pure env computes fresh states for all and selects."""
+    keys = jax.random.split(key, done.shape[0])
+    if hasattr(env, "reset_if"):
+        return jax.vmap(env.reset_if)(done, state, keys)
+    return _where_done(done, jax.vmap(env.reset)(keys), state)
+
+
+def release(env, state):
+    """Gives a host env's instances back for reuse (evaluation episodes); pure envs have none."""
+    return jax.vmap(env.release)(state) if hasattr(env, "release") else state
 
 
 def init_collector(env, networks: Networks, key, num_envs: int, capacity: int) -> Collector:
@@ -78,12 +87,19 @@ def init_collector(env, networks: Networks, key, num_envs: int, capacity: int) -
     )
 
 
-def collect_step(env, networks: Networks, actor_params, c: Collector, key, random_actions: bool) -> Collector:
-    """Every env takes one step; finished episodes become sampleable and restart."""
+def collect_step(env, networks: Networks, actor_params, c: Collector, key, random_actions: bool,
+                 behaviour: Callable) -> Collector:
+    """Every env takes one step; finished episodes become sampleable and restart.
+
+    behaviour(key, policy output, expert action, env_steps) -> action is the algorithm's
+    behaviour policy (cosil_jax/exploration.py)."""
     key_act, key_random, key_reset = jax.random.split(key, 3)
     num_envs = c.slot.shape[0]
     s = c.env_state
-    action, actor = policy_step(networks, actor_params, c.actor, s.obs, key_act, deterministic=False)
+    action, actor = policy_step(
+        networks, actor_params, c.actor, s.obs,
+        lambda out: behaviour(key_act, out, s.info["expert_action"], c.env_steps),
+    )
     if random_actions:
         # The RNN still reads the history, so that the policy can take over mid-episode.
         if networks.discrete:
@@ -101,9 +117,8 @@ def collect_step(env, networks: Networks, actor_params, c: Collector, key, rando
     )
     done = nxt.done > 0
     buf, slot = buffer_lib.finish_episodes(buf, c.slot, c.t + 1, done)
-    fresh = jax.vmap(env.reset)(jax.random.split(key_reset, num_envs))
     return Collector(
-        env_state=_where_done(done, fresh, nxt),
+        env_state=reset_where(env, done, nxt, key_reset),
         actor=_where_done(done, initial_actor_state(networks, num_envs), actor),
         slot=slot,
         t=jnp.where(done, 0, c.t + 1),
@@ -115,13 +130,13 @@ def collect_step(env, networks: Networks, actor_params, c: Collector, key, rando
 
 def evaluate_policy(env, networks: Networks, actor_params, key, num_episodes: int) -> dict:
     """Deterministic episodes, all in parallel: mean return and success rate."""
-    key_reset, key_act = jax.random.split(key)
+    key_reset, _ = jax.random.split(key)  # the second half once drove sampling; kept so evaluations stay comparable
     state = jax.vmap(env.reset)(jax.random.split(key_reset, num_episodes))
     actor = initial_actor_state(networks, num_episodes)
 
     def step(carry, _):
         state, actor, alive, ret, success = carry
-        action, actor = policy_step(networks, actor_params, actor, state.obs, key_act, deterministic=True)
+        action, actor = policy_step(networks, actor_params, actor, state.obs, lambda out: policy_mode(networks, out))
         state = jax.vmap(env.step)(state, action)
         ret = ret + alive * state.reward
         success = jnp.maximum(success, alive * state.info["success"])
@@ -129,5 +144,6 @@ def evaluate_policy(env, networks: Networks, actor_params, key, num_episodes: in
         return (state, actor, alive, ret, success), None
 
     init = (state, actor, jnp.ones(num_episodes), jnp.zeros(num_episodes), jnp.zeros(num_episodes))
-    (_, _, _, ret, success), _ = lax.scan(step, init, None, length=env.max_episode_steps)
+    (state, _, _, ret, success), _ = lax.scan(step, init, None, length=env.max_episode_steps)
+    release(env, state)  # a host callback with effects: kept although its result is unused
     return {"return": jnp.mean(ret), "success": jnp.mean(success)}

@@ -21,10 +21,11 @@ from jax import lax
 
 from cosil_jax import buffer as buffer_lib
 from cosil_jax import rollout
-from cosil_jax.config import Config
-from cosil_jax.envs import make_env
+from cosil_jax.algorithms import get_algorithm
+from cosil_jax.config import Config, ConfigError
+from cosil_jax.envs import env_from_config
 from cosil_jax.learner import LearnerState, make_learner
-from cosil_jax.networks import networks_for_env
+from cosil_jax.networks import Networks, networks_for_env
 
 
 class TrainOutput(NamedTuple):
@@ -73,24 +74,43 @@ def final_params(learner: LearnerState) -> dict:
     return {"actor": learner.actor, "critic": learner.critic, "log_alpha": learner.log_alpha}
 
 
+def networks_for(cfg: Config, env) -> Networks:
+    """The networks of cfg's algorithm (ADVISOR's adds the pi_IL head) for env."""
+    return networks_for_env(cfg.network, env, il_head=get_algorithm(cfg.algo.name).il_head)
+
+
 def make_train(cfg: Config, reporter: Optional[Reporter] = None) -> Callable[[jax.Array], TrainOutput]:
-    env = make_env(cfg.env.name, **cfg.env.kwargs)
-    networks = networks_for_env(cfg.network, env)
+    env = env_from_config(cfg.env)
+    algorithm = get_algorithm(cfg.algo.name)
+    if algorithm.uses_expert and not getattr(env, "has_expert", True):
+        raise ConfigError(f"algo.name: {cfg.algo.name} imitates the state expert, and {cfg.env.name} was built "
+                          f"without one (env.kwargs {cfg.env.kwargs}); use sac or td3, or give it an expert")
+    networks = networks_for(cfg, env)
     learner = make_learner(networks, cfg, env.max_episode_steps)
     shape = run_shape(cfg, env.max_episode_steps)
     tc = cfg.train
+    warmup_env_steps = shape.warmup_steps * tc.num_envs
+
+    def progress(env_steps):
+        """The fraction of the run's env steps (after the warm-up) taken so far."""
+        return (env_steps - warmup_env_steps).astype(jnp.float32) / tc.total_env_steps
+
+    def behaviour(key, out, expert_action, env_steps):
+        return algorithm.explore(networks, cfg.algo, key, out, expert_action, progress(env_steps))
 
     def collect(params, collector, key, steps, random_actions):
         def step(c, k):
-            return rollout.collect_step(env, networks, params, c, k, random_actions), None
+            return rollout.collect_step(env, networks, params, c, k, random_actions, behaviour), None
 
         return lax.scan(step, collector, jax.random.split(key, steps))[0]
 
-    def update(learner_state, buffer, key):
+    def update(learner_state, collector, key):
+        buffer, now = collector.buffer, progress(collector.env_steps)
+
         def one(ls, k):
             k_sample, k_update = jax.random.split(k)
             batch = buffer_lib.sample_episodes(buffer, k_sample, tc.batch_size)
-            return learner.update(ls, batch, k_update)
+            return learner.update(ls, batch, k_update, now)
 
         learner_state, metrics = lax.scan(one, learner_state, jax.random.split(key, shape.updates_per_iteration))
         return learner_state, jax.tree.map(jnp.mean, metrics)
@@ -99,7 +119,7 @@ def make_train(cfg: Config, reporter: Optional[Reporter] = None) -> Callable[[ja
         index, key = inputs
         k_collect, k_update = jax.random.split(key)
         collector = collect(state.learner.actor, state.collector, k_collect, tc.steps_per_iteration, False)
-        learner_state, metrics = update(state.learner, collector.buffer, k_update)
+        learner_state, metrics = update(state.learner, collector, k_update)
         if reporter is not None:
             lax.cond(
                 (index + 1) % reporter.progress_every == 0,
@@ -145,8 +165,8 @@ def make_train(cfg: Config, reporter: Optional[Reporter] = None) -> Callable[[ja
 
 def make_evaluate(cfg: Config, num_episodes: int = 100) -> Callable[[dict, jax.Array], dict]:
     """A compiled-once evaluator: (params, key) -> {"success": ..., "return": ...}."""
-    env = make_env(cfg.env.name, **cfg.env.kwargs)
-    networks = networks_for_env(cfg.network, env)
+    env = env_from_config(cfg.env)
+    networks = networks_for(cfg, env)
     run = jax.jit(lambda p, k: rollout.evaluate_policy(env, networks, p, k, num_episodes))
     return lambda params, key: {k: float(v) for k, v in run(params["actor"], key).items()}
 

@@ -2,11 +2,10 @@
 import math
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 
 import cosil_jax as cj
-from cosil_jax import rollout
+from cosil_jax import exploration, rollout
 from cosil_jax.networks import networks_for_env
 
 from .conftest import TINY
@@ -22,10 +21,14 @@ def test_collection_stores_one_hot_actions_and_expert_actions():
     def collect(key):
         c = rollout.init_collector(env, networks, key, 2, 4)
         expert0 = c.env_state.info["expert_action"]
-        c = rollout.collect_step(env, networks, params, c, key, random_actions=False)
-        return c, expert0
+        sample = lambda k, out, expert, steps: exploration.sample(networks, cfg.algo, k, out, expert, 0.0)  # noqa: E731
+        # DAgger at the start of a run (beta = 1): the expert acts in every env.
+        dagger = lambda k, out, expert, steps: exploration.dagger(networks, cfg.algo, k, out, expert, 0.0)  # noqa: E731
+        led = rollout.collect_step(env, networks, params, c, key, False, dagger)
+        return rollout.collect_step(env, networks, params, c, key, False, sample), expert0, led
 
-    c, expert0 = jax.device_get(collect(jax.random.PRNGKey(1)))
+    c, expert0, led = jax.device_get(collect(jax.random.PRNGKey(1)))
+    np.testing.assert_array_equal(np.argmax(led.buffer.action[:2, 0], -1), expert0)
     actions, experts = c.buffer.action[:2, 0], c.buffer.expert_action[:2, 0]
     np.testing.assert_array_equal(actions.sum(-1), [1.0, 1.0])  # one-hot rows
     np.testing.assert_array_equal(np.argmax(experts, -1), expert0)

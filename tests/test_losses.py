@@ -13,20 +13,32 @@ import pytest
 
 from cosil_jax.algorithms import ALGORITHMS
 from cosil_jax.config import AlgoConfig
-from cosil_jax.losses import Batch, Trainable, make_actor_critic_loss
+from cosil_jax.losses import Batch, Targets, Trainable
 
 GAMMA, ALPHA = 0.9, 0.5
 
 
 class StubNetworks(NamedTuple):
+    """h_t = o_t; pi: mean = w h (pi_IL: w_il h), log_std fixed; Q_i = c_i h + d_i a."""
+
     action_size: int = 1
     discrete: bool = False
+    has_il_head: bool = False
 
     def initial_carry(self, batch_shape):
         return jnp.zeros(batch_shape + (1,))
 
+    def actor_hidden(self, params, prev_action, obs, carry):
+        return obs, carry
+
+    def policy(self, params, hs):
+        return params["w"] * hs, jnp.full_like(hs, params["log_std"])
+
+    def il_policy(self, params, hs):
+        return params["w_il"] * hs, jnp.full_like(hs, params["log_std"])
+
     def actor(self, params, prev_action, obs, carry):
-        return (params["w"] * obs, jnp.full_like(obs, params["log_std"])), carry
+        return self.policy(params, obs), carry
 
     def critic_hidden(self, params, prev_action, obs):
         return obs
@@ -47,12 +59,13 @@ def _batch(expert=(0.5, -1.0, 1.0, 0.2)):
                  length=jnp.array([3], jnp.int32))
 
 
-PARAMS = {"w": 0.8, "log_std": -0.5, "c": [1.5, 1.2], "d": [0.7, -0.4]}
+PARAMS = {"w": 0.8, "w_il": -0.4, "log_std": -0.5, "c": [1.5, 1.2], "d": [0.7, -0.4]}
 TARGET = {"c": [1.1, 1.4], "d": [0.6, 0.3]}
 
 
-def _hand(algo, batch, key, dbar=1.0, target_entropy=-1.0):
-    """SPEC 2 in plain numpy for the stub networks."""
+def _hand(algo, batch, key, dbar=1.0, target_entropy=-1.0, per_step=False):
+    """SPEC 2 in plain numpy for the stub networks: the critic loss, and the actor and
+    alpha losses (their mean, or with per_step their terms for t < n)."""
     o = np.asarray(batch.obs)[:, 0, 0].astype(np.float64)
     a = np.asarray(batch.action)[:, 0, 0]
     r, d = np.asarray(batch.reward)[:, 0], np.asarray(batch.terminal)[:, 0]
@@ -77,19 +90,21 @@ def _hand(algo, batch, key, dbar=1.0, target_entropy=-1.0):
     def q(p, i, obs, act):
         return p["c"][i] * obs + p["d"][i] * act
 
-    critic = actor = alpha = 0.0
+    critic, actor, alpha = 0.0, [], []
     for t in range(n):
         v_next = min(q(TARGET, 0, o[t + 1], a_next[t + 1]), q(TARGET, 1, o[t + 1], a_next[t + 1]))
         y = r[t] + GAMMA * (1 - d[t]) * (v_next - ALPHA * c_next[t + 1])  # mu(s_{t+1}) here
         critic += sum((q(PARAMS, i, o[t], a[t]) - y) ** 2 for i in range(2)) / n
-        actor += (ALPHA * c_pi[t] - min(q(PARAMS, 0, o[t], a_pi[t]), q(PARAMS, 1, o[t], a_pi[t]))) / n
-        alpha += ALPHA * (c_bar - c_pi[t]) / n
-    return critic, actor, alpha
+        actor.append(ALPHA * c_pi[t] - min(q(PARAMS, 0, o[t], a_pi[t]), q(PARAMS, 1, o[t], a_pi[t])))
+        alpha.append(ALPHA * (c_bar - c_pi[t]))
+    if per_step:
+        return critic, np.array(actor), np.array(alpha)
+    return critic, float(np.mean(actor)), float(np.mean(alpha))
 
 
 def _loss(algo):
     cfg = AlgoConfig(name=algo, gamma=GAMMA, Dbar=1.0)
-    return make_actor_critic_loss(StubNetworks(), cfg, ALGORITHMS[algo])
+    return ALGORITHMS[algo].make_loss(StubNetworks(), cfg)
 
 
 def _trainable():
@@ -100,7 +115,7 @@ def _trainable():
 @pytest.mark.parametrize("algo", ["cosil", "sac"])
 def test_loss_values_match_hand_computation(algo):
     key, batch = jax.random.PRNGKey(7), _batch()
-    total, metrics = jax.jit(_loss(algo))(_trainable(), jax.tree.map(jnp.asarray, TARGET), batch, key)
+    total, metrics = jax.jit(_loss(algo))(_trainable(), Targets(None, jax.tree.map(jnp.asarray, TARGET)), batch, key)
     critic, actor, alpha = _hand(algo, batch, key)
     assert float(metrics["critic_loss"]) == pytest.approx(critic, rel=1e-5)
     assert float(metrics["actor_loss"]) == pytest.approx(actor, rel=1e-5)
@@ -112,7 +127,7 @@ def test_alpha_gradient_sign(algo):
     # dL/dlog(alpha) = alpha (cbar - c): negative (alpha grows) while c is above its target.
     key, batch = jax.random.PRNGKey(7), _batch()
     loss = _loss(algo)
-    grads = jax.grad(lambda tr: loss(tr, jax.tree.map(jnp.asarray, TARGET), batch, key)[0])(_trainable())
+    grads = jax.grad(lambda tr: loss(tr, Targets(None, jax.tree.map(jnp.asarray, TARGET)), batch, key)[0])(_trainable())
     _, _, alpha_term = _hand(algo, batch, key)
     assert float(grads.log_alpha) == pytest.approx(alpha_term, rel=1e-5)
 
@@ -121,7 +136,7 @@ def test_cosil_target_uses_next_state_expert():
     # With one transition, the critic target is y_0 = r_0 + gamma (Qbar(h_1, a') - alpha D(mu(s_1), pi(h_1))):
     # mu(s_0) must not move the critic loss, mu(s_1) must (the reference's off-by-one defect).
     loss = jax.jit(_loss("cosil"))
-    key, target = jax.random.PRNGKey(1), jax.tree.map(jnp.asarray, TARGET)
+    key, target = jax.random.PRNGKey(1), Targets(None, jax.tree.map(jnp.asarray, TARGET))
 
     def critic(mu0, mu1):
         b = _batch(expert=(mu0, mu1, 0.0, 0.0))._replace(length=jnp.array([1], jnp.int32),
@@ -136,7 +151,7 @@ def test_cosil_target_penalises_divergence():
     # The imitation bonus enters the target as -alpha D: a next-step expert further from
     # the policy lowers y, which shows as the fitted Q values exceeding y (positive dL/dQ).
     loss = _loss("cosil")
-    key, target = jax.random.PRNGKey(1), jax.tree.map(jnp.asarray, TARGET)
+    key, target = jax.random.PRNGKey(1), Targets(None, jax.tree.map(jnp.asarray, TARGET))
     tanh_mean_1 = math.tanh(PARAMS["w"] * -0.6)
 
     def y_shift(mu1):
@@ -150,7 +165,7 @@ def test_cosil_target_penalises_divergence():
 
 def test_padding_and_padding_values_are_ignored():
     # Rows past the episode end (and their absurd values) must not enter any loss.
-    key, target = jax.random.PRNGKey(2), jax.tree.map(jnp.asarray, TARGET)
+    key, target = jax.random.PRNGKey(2), Targets(None, jax.tree.map(jnp.asarray, TARGET))
     loss = jax.jit(_loss("sac"))
     b = _batch()
     poisoned = b._replace(obs=b.obs.at[4].set(1e6), reward=b.reward.at[3:].set(-1e6),

@@ -13,22 +13,34 @@ import pytest
 
 from cosil_jax.algorithms import ALGORITHMS
 from cosil_jax.config import AlgoConfig
-from cosil_jax.losses import Batch, Trainable, make_actor_critic_loss
+from cosil_jax.losses import Batch, Targets, Trainable
 
 GAMMA, ALPHA, A = 0.9, 0.5, 3
-PARAMS = {"w": [0.8, -0.3, 0.1], "c": [1.5, 1.2], "d": [[0.7, -0.4, 0.2], [0.1, 0.5, -0.6]]}
+PARAMS = {"w": [0.8, -0.3, 0.1], "w_il": [-0.5, 0.9, 0.2], "c": [1.5, 1.2], "d": [[0.7, -0.4, 0.2], [0.1, 0.5, -0.6]]}
 TARGET = {"w": [0.0, 0.0, 0.0], "c": [1.1, 1.4], "d": [[0.6, 0.3, -0.2], [0.0, 0.4, 0.9]]}
 
 
 class StubNetworks(NamedTuple):
+    """h_t = o_t; logits = w h (pi_IL: w_il h); Q_i(h) = c_i h + d_i over the actions."""
+
     action_size: int = A
     discrete: bool = True
+    has_il_head: bool = False
 
     def initial_carry(self, batch_shape):
         return jnp.zeros(batch_shape + (1,))
 
+    def actor_hidden(self, params, prev_action, obs, carry):
+        return obs, carry
+
+    def policy(self, params, hs):
+        return hs * jnp.asarray(params["w"])
+
+    def il_policy(self, params, hs):
+        return hs * jnp.asarray(params["w_il"])
+
     def actor(self, params, prev_action, obs, carry):
-        return obs * jnp.asarray(params["w"]), carry
+        return self.policy(params, obs), carry
 
     def critic_hidden(self, params, prev_action, obs):
         return obs
@@ -89,7 +101,7 @@ def _hand(algo, batch, dbar=0.4, ratio=0.7):
 
 def _loss(algo):
     cfg = AlgoConfig(name=algo, gamma=GAMMA, Dbar=0.4, target_entropy_ratio=0.7)
-    return make_actor_critic_loss(StubNetworks(), cfg, ALGORITHMS[algo])
+    return ALGORITHMS[algo].make_loss(StubNetworks(), cfg)
 
 
 def _trainable():
@@ -100,7 +112,7 @@ def _trainable():
 @pytest.mark.parametrize("algo", ["cosil", "sac"])
 def test_discrete_loss_values_match_hand_computation(algo):
     key, batch = jax.random.PRNGKey(3), _batch()
-    total, metrics = jax.jit(_loss(algo))(_trainable(), jax.tree.map(jnp.asarray, TARGET), batch, key)
+    total, metrics = jax.jit(_loss(algo))(_trainable(), Targets(None, jax.tree.map(jnp.asarray, TARGET)), batch, key)
     critic, actor, alpha = _hand(algo, batch)
     assert float(metrics["critic_loss"]) == pytest.approx(critic, rel=1e-5)
     assert float(metrics["actor_loss"]) == pytest.approx(actor, rel=1e-5)
@@ -111,14 +123,14 @@ def test_discrete_loss_values_match_hand_computation(algo):
 def test_discrete_alpha_gradient_sign(algo):
     key, batch = jax.random.PRNGKey(3), _batch()
     loss = _loss(algo)
-    grads = jax.grad(lambda tr: loss(tr, jax.tree.map(jnp.asarray, TARGET), batch, key)[0])(_trainable())
+    grads = jax.grad(lambda tr: loss(tr, Targets(None, jax.tree.map(jnp.asarray, TARGET)), batch, key)[0])(_trainable())
     assert float(grads.log_alpha) == pytest.approx(_hand(algo, batch)[2], rel=1e-5)
 
 
 def test_discrete_cosil_target_uses_next_state_expert():
     # One transition: y_0 depends on mu(s_1), never on mu(s_0).
     loss = jax.jit(_loss("cosil"))
-    key, target = jax.random.PRNGKey(1), jax.tree.map(jnp.asarray, TARGET)
+    key, target = jax.random.PRNGKey(1), Targets(None, jax.tree.map(jnp.asarray, TARGET))
 
     def critic(mu0, mu1):
         b = _batch(expert=(mu0, mu1, 0, 0))._replace(length=jnp.array([1], jnp.int32), terminal=jnp.zeros((5, 1)))
@@ -132,7 +144,7 @@ def test_discrete_actor_is_pulled_toward_the_expert():
     # The alpha D term of the actor loss: its gradient raises the logit of mu(s).
     loss = _loss("cosil")
     batch = _batch(expert=(1, 1, 1, 1))
-    target = jax.tree.map(jnp.asarray, TARGET)
+    target = Targets(None, jax.tree.map(jnp.asarray, TARGET))
     with_d = jax.grad(lambda tr: loss(tr, target, batch, jax.random.PRNGKey(0))[1]["actor_loss"])(_trainable())
     without = jax.grad(lambda tr: _loss("cosil")(tr._replace(log_alpha=jnp.float32(-30.0)), target, batch,
                                                   jax.random.PRNGKey(0))[1]["actor_loss"])(_trainable())

@@ -7,10 +7,11 @@ import pytest
 import cosil_jax as cj
 from cosil_jax.losses import previous_actions
 from cosil_jax.networks import make_networks
+from cosil_jax.exploration import policy_mode
 from cosil_jax.rollout import ActorState, policy_step
 
 
-@pytest.mark.parametrize("rnn", ["gru", "lstm"])
+@pytest.mark.parametrize("rnn", ["gru", "lstm", "none"])
 def test_stepwise_policy_equals_sequence_pass(rnn):
     cfg = cj.load_config("configs/car_flag/cosil.yaml", {"network.rnn": rnn, "network.rnn_size": 8,
                                                         "network.head_sizes": [8]})
@@ -22,7 +23,7 @@ def test_stepwise_policy_equals_sequence_pass(rnn):
     actor = ActorState(networks.initial_carry((envs,)), jnp.zeros((envs, 1)))
     actions = []
     for t in range(steps):
-        a, actor = policy_step(networks, params["actor"], actor, obs[t], jax.random.PRNGKey(t), deterministic=True)
+        a, actor = policy_step(networks, params["actor"], actor, obs[t], lambda out: policy_mode(networks, out))
         actions.append(a)
     actions = jnp.stack(actions)
     # Training: one pass over the stored sequence with the shifted actions as input.
@@ -47,3 +48,19 @@ def test_reference_sizes():
     assert [head[f"Dense_{i}"]["kernel"].shape for i in range(3)] == [(129, 128), (128, 128), (128, 1)]
     # Separate recurrent encoders for actor and critic.
     assert not np.allclose(enc["core"]["hidden_kernel"], params["critic"]["encoder"]["params"]["core"]["hidden_kernel"])
+
+
+def test_memoryless_encoder_sees_only_the_current_observation():
+    # network.rnn: none (Markovian SAC, state experts): the output at step t is a function
+    # of o_t alone; earlier observations and previous actions do not reach it.
+    cfg = cj.load_config("configs/car_flag/cosil.yaml", {"network.rnn": "none", "network.rnn_size": 8,
+                                                        "network.head_sizes": [8]})
+    networks = make_networks(cfg.network, obs_size=3, action_size=1)
+    params = networks.init(jax.random.PRNGKey(0))["actor"]
+    obs = jax.random.normal(jax.random.PRNGKey(1), (5, 2, 3))
+    actions = jax.random.normal(jax.random.PRNGKey(2), (5, 2, 1))
+    (mean, _), _ = networks.actor(params, actions, obs, networks.initial_carry((2,)))
+    shuffled = obs.at[:4].set(obs[:4][::-1])
+    (mean2, _), _ = networks.actor(params, actions * 3, shuffled, networks.initial_carry((2,)))
+    np.testing.assert_allclose(mean[4], mean2[4], rtol=1e-6)
+    assert not np.allclose(mean[0], mean2[0])

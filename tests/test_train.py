@@ -62,8 +62,8 @@ def test_length_buckets_equal_full_padding(lengths):
     full, state, batch = _learner_and_batch(1, lengths)
     bucketed, _, _ = _learner_and_batch(4, lengths)
     key = jax.random.PRNGKey(9)
-    want = jax.jit(full.update)(state, batch, key)
-    got = jax.jit(bucketed.update)(state, batch, key)
+    want = jax.jit(full.update)(state, batch, key, 0.5)
+    got = jax.jit(bucketed.update)(state, batch, key, 0.5)
     # Only the bucket differs: the shortest of 41/81/121/161 rows that holds max(length) + 1.
     assert float(want[1].pop("sequence_rows")) == 161
     assert float(got[1].pop("sequence_rows")) == (41 if max(lengths) < 41 else 161)
@@ -79,10 +79,32 @@ def test_length_buckets_under_vmap():
     states = jax.tree.map(lambda x: jnp.stack([x, x]), state)
     batches = jax.tree.map(lambda a, b: jnp.stack([a, b]), batch, long_batch)
     keys = jnp.stack([jax.random.PRNGKey(1), jax.random.PRNGKey(2)])
-    swept = jax.jit(jax.vmap(learner.update))(states, batches, keys)
+    swept = jax.jit(jax.vmap(learner.update, in_axes=(0, 0, 0, None)))(states, batches, keys, 0.5)
     np.testing.assert_array_equal(swept[1].pop("sequence_rows"), [121, 121])  # fits length 100
     for i, b in enumerate([batch, long_batch]):
-        single = jax.jit(learner.update)(state, b, keys[i])
+        single = jax.jit(learner.update)(state, b, keys[i], 0.5)
         single[1].pop("sequence_rows")
         for got, want in zip(jax.tree.leaves(swept), jax.tree.leaves(single)):
             np.testing.assert_allclose(got[i], want, rtol=1e-5, atol=1e-6)
+
+
+def test_td3_delays_actor_and_target_updates():
+    # policy_delay 2: updates 0, 2, 4, ... move the actor and both targets; updates
+    # 1, 3, ... move the critic only.
+    cfg = cj.load_config("configs/car_flag/cosil.yaml", {
+        "algo.name": "td3", "network.rnn_size": 8, "network.head_sizes": [8], "train.length_buckets": 1})
+    networks = make_networks(cfg.network, 3, 1)
+    learner = make_learner(networks, cfg, 160)
+    _, state, batch = _learner_and_batch(1, [5, 30])
+    state = learner.init(jax.random.PRNGKey(0))
+    update = jax.jit(learner.update)
+
+    def moved(a, b):
+        return any(not np.array_equal(x, y) for x, y in zip(jax.tree.leaves(a), jax.tree.leaves(b)))
+
+    for i in range(4):
+        new, _ = update(state, batch, jax.random.PRNGKey(i), 0.5)
+        assert moved(new.critic, state.critic)
+        for part in ("actor", "target_actor", "target_critic"):
+            assert moved(getattr(new, part), getattr(state, part)) == (i % 2 == 0), (i, part)
+        state = new

@@ -1,0 +1,34 @@
+# DAgger: the BC loss on the states the learner visits; while collecting, each step is the
+# expert's with probability beta, which falls linearly from 1 to 0 over the first
+# dagger_decay_fraction of the env steps (then the learner acts alone).
+# The shared settings are those of sac.yaml in this folder:
+# Recurrent SAC on Car-Flag with the reference settings (SPEC 4): gamma 0.9, lr 1e-3,
+# alpha lr 1e-3, target entropy -|A|, batch 32 episodes, GRU(128), one update per env step.
+# The reference budget is 1000 episodes of at most 160 steps; here 160k env steps.
+env:
+  name: car_flag
+network:
+  rnn: gru
+  rnn_size: 128
+  obs_embed: 32
+  action_embed: 8
+  head_sizes: [128, 128]
+algo:
+  name: dagger
+  gamma: 0.9
+  actor_lr: 1.0e-3
+  critic_lr: 1.0e-3
+  tau: 0.005
+  dagger_decay_fraction: 0.5
+train:
+  total_env_steps: 160000
+  num_envs: 1
+  steps_per_iteration: 1
+  updates_per_step: 1.0
+  batch_size: 32
+  buffer_size: 1000000
+  random_init_episodes: 5
+  eval_every: 4000
+  num_eval_episodes: 20
+  length_buckets: 4
+seed: 0

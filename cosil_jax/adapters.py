@@ -1,0 +1,160 @@
+"""Bring your own environment: any fully observable env, an observation function and
+an expert function make a cosil-jax env.
+
+    env = cj.from_gymnax(gymnax_env, env_params, observe=lambda s: s[:2], expert=my_expert)
+    env = cj.from_brax(brax_env, observe=..., expert=..., max_episode_steps=1000)
+    cj.register_env("cartpole_p", lambda: env)        # then env.name: cartpole_p in a config
+
+The base env's observation is the privileged state s; the agent sees observe(s), and
+mu(s) = expert(s) is the expert's action (an int32 index for discrete actions). The
+adapter also carries the episode's step count and truncates at max_episode_steps.
+"""
+from typing import Callable, Optional
+
+import jax
+import jax.numpy as jnp
+from brax.envs.base import Env, State
+
+
+class SizedEnv(Env):
+    """A Brax Env whose sizes are set per instance (Brax declares them as properties)."""
+
+    _observation_size: int
+    _action_size: int
+    _backend: str = "jax"
+
+    @property
+    def observation_size(self) -> int:
+        return self._observation_size
+
+    @property
+    def action_size(self) -> int:
+        return self._action_size
+
+    @property
+    def backend(self) -> str:
+        return self._backend
+
+
+class PartiallyObserved(SizedEnv):
+    """A cosil-jax env over a base env whose obs is the full state."""
+
+    def __init__(self, base, observe: Callable, expert: Callable, max_episode_steps: int,
+                 success: Optional[Callable] = None, discrete: Optional[bool] = None):
+        self.base = base
+        self.observe, self.expert, self.success_fn = observe, expert, success
+        self.max_episode_steps = int(max_episode_steps)
+        self.discrete = bool(getattr(base, "discrete", False) if discrete is None else discrete)
+        self._state_size = int(base.observation_size)
+        self._observation_size = int(jax.eval_shape(observe, jnp.zeros(self._state_size)).shape[-1])
+        self._action_size = int(base.action_size)
+        self._backend = getattr(base, "backend", "jax")
+        self.reports_success = success is not None
+
+    @property
+    def state_size(self) -> int:
+        return self._state_size
+
+    def _wrap(self, base_state: State, steps) -> State:
+        s = base_state.obs
+        truncated = (steps >= self.max_episode_steps) * (1.0 - base_state.done)
+        done = jnp.maximum(base_state.done, truncated)
+        base_truncation = base_state.info.get("truncation", jnp.zeros(()))
+        info = {
+            "privileged_state": s,
+            "expert_action": self.expert(s),
+            "success": jnp.zeros(()) if self.success_fn is None else self.success_fn(base_state),
+            "truncation": jnp.maximum(base_truncation, truncated),
+            "steps": steps,
+        }
+        return State(pipeline_state=base_state, obs=self.observe(s), reward=base_state.reward, done=done,
+                     metrics={}, info=info)
+
+    def reset(self, rng: jax.Array) -> State:
+        return self._wrap(self.base.reset(rng), jnp.zeros((), jnp.int32))
+
+    def step(self, state: State, action: jax.Array) -> State:
+        return self._wrap(self.base.step(state.pipeline_state, action), state.info["steps"] + 1)
+
+    def reset_if(self, done: jax.Array, state: State, rng: jax.Array) -> State:
+        """A fresh episode where done, in place for a host base (cosil_jax/bridge.py)."""
+        if hasattr(self.base, "reset_if"):
+            base_state = self.base.reset_if(done, state.pipeline_state, rng)
+            return self._wrap(base_state, jnp.where(done, 0, state.info["steps"]))
+        fresh = self.reset(rng)
+        return jax.tree.map(lambda a, b: jnp.where(done, a, b), fresh, state)
+
+    def release(self, state: State) -> State:
+        if hasattr(self.base, "release"):
+            return state.replace(pipeline_state=self.base.release(state.pipeline_state))
+        return state
+
+
+class GymnaxEnv(SizedEnv):
+    """A gymnax environment in the Brax protocol, without gymnax's auto-reset."""
+
+    def __init__(self, env, params):
+        self.env, self.params = env, params
+        space = env.action_space(params)
+        self.discrete = hasattr(space, "n")
+        self._action_size = int(space.n) if self.discrete else int(space.shape[0])
+        self._observation_size = int(env.observation_space(params).shape[0])
+        self._backend = "gymnax"
+
+    def reset(self, rng: jax.Array) -> State:
+        key_reset, key_steps = jax.random.split(rng)
+        obs, env_state = self.env.reset_env(key_reset, self.params)
+        zero = jnp.zeros(())
+        return State(pipeline_state=(env_state, key_steps), obs=obs.astype(jnp.float32), reward=zero, done=zero,
+                     metrics={}, info={})
+
+    def step(self, state: State, action: jax.Array) -> State:
+        env_state, key = state.pipeline_state
+        key, key_step = jax.random.split(key)
+        obs, env_state, reward, done, _ = self.env.step_env(key_step, env_state, action, self.params)
+        return State(pipeline_state=(env_state, key), obs=obs.astype(jnp.float32),
+                     reward=jnp.asarray(reward, jnp.float32), done=jnp.asarray(done, jnp.float32), metrics={}, info={})
+
+
+def from_gymnax(env, params, observe: Callable, expert: Callable, max_episode_steps: Optional[int] = None,
+                success: Optional[Callable] = None) -> PartiallyObserved:
+    """A gymnax env seen through observe(s), with expert mu(s). max_episode_steps
+    defaults to the env's params.max_steps_in_episode."""
+    steps = max_episode_steps or int(params.max_steps_in_episode)
+    return PartiallyObserved(GymnaxEnv(env, params), observe, expert, steps, success)
+
+
+def from_brax(env, observe: Callable, expert: Callable, max_episode_steps: int, discrete: bool = False,
+              success: Optional[Callable] = None) -> PartiallyObserved:
+    """A Brax env (its obs the full state) seen through observe(s), with expert mu(s)."""
+    return PartiallyObserved(env, observe, expert, max_episode_steps, success, discrete=discrete)
+
+
+class FullyObserved(SizedEnv):
+    """A cosil-jax env whose observation is its privileged state: for Markovian agents,
+    such as the state expert itself (`env.observe_state: true`)."""
+
+    def __init__(self, env):
+        self.env = env
+        self.discrete, self.max_episode_steps = env.discrete, env.max_episode_steps
+        self.reports_success = getattr(env, "reports_success", True)
+        self.has_expert = getattr(env, "has_expert", True)
+        self.state_size = env.state_size
+        self._observation_size, self._action_size, self._backend = env.state_size, env.action_size, env.backend
+
+    def _full(self, state: State) -> State:
+        return state.replace(obs=state.info["privileged_state"])
+
+    def reset(self, rng):
+        return self._full(self.env.reset(rng))
+
+    def step(self, state, action):
+        return self._full(self.env.step(state, action))
+
+    def reset_if(self, done, state, rng):
+        if hasattr(self.env, "reset_if"):
+            return self._full(self.env.reset_if(done, state, rng))
+        return jax.tree.map(lambda a, b: jnp.where(done, a, b), self.reset(rng), state)
+
+    def release(self, state):
+        return self.env.release(state) if hasattr(self.env, "release") else state

@@ -1,0 +1,35 @@
+"""BC and DAgger: the COIL objective (appendix eq. 10) on the agent's replayed histories.
+
+    L(pi) = E_{(h, s) ~ D} [ D(mu(s), pi(h)) ]
+
+with the same D as COSIL (squared error of tanh(mean) for continuous actions, cross
+entropy for discrete). There is no critic and no alpha; BC and DAgger differ only in
+who acts while the buffer fills (cosil_jax/exploration.py).
+"""
+import jax
+
+from cosil_jax.divergence import policy_divergence
+from cosil_jax.losses import (
+    Batch,
+    Targets,
+    Trainable,
+    masked_mean,
+    previous_actions,
+    transition_mask,
+)
+from cosil_jax.networks import Networks
+
+
+def make_imitation_loss(networks: Networks):
+    """Returns loss(trainable, targets, batch, key, progress) -> (total, metrics)."""
+
+    def loss(trainable: Trainable, targets: Targets, batch: Batch, key: jax.Array, progress=0.0):
+        batch_size = batch.reward.shape[1]
+        out, _ = networks.actor(
+            trainable.actor, previous_actions(batch.action), batch.obs, networks.initial_carry((batch_size,))
+        )
+        # Every observed step t < n has a label mu(s_t), so rows 0..n-1 carry the loss.
+        d = masked_mean(policy_divergence(networks.discrete, batch.expert_action, out)[:-1], transition_mask(batch))
+        return d, {"actor_loss": d, "divergence": d}
+
+    return loss

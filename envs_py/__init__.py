@@ -1,0 +1,1 @@
+"""Python environments (gymnasium API) stepped on the host for the jitted loop."""

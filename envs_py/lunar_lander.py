@@ -1,0 +1,74 @@
+"""LunarLander-P and -V (SPEC 5): gymnasium's continuous LunarLander (Box2D), 160 steps,
+through the host bridge (cosil_jax/bridge.py).
+
+The privileged state is the full 8-dim observation (x, y, vx, vy, angle, angular
+velocity, left leg contact, right leg contact). -P observes the positions
+(0, 1, 4, 6, 7), -V the velocities (2, 3, 5, 6, 7). The expert is a Markovian SAC policy
+trained on the full state (`cosil train-expert configs/lunarlander_expert.yaml`) that
+ships with the package; its action is computed in JAX from the privileged state. There
+is no success flag: report the return.
+"""
+import jax.numpy as jnp
+
+from cosil_jax.adapters import PartiallyObserved
+from cosil_jax.bridge import HostEnv
+
+MAX_EPISODE_STEPS = 160
+STATE_SIZE, ACTION_SIZE = 8, 2
+POSITION_FIELDS = (0, 1, 4, 6, 7)
+VELOCITY_FIELDS = (2, 3, 5, 6, 7)
+
+
+def _make_gym_env():
+    import gymnasium as gym
+
+    return gym.make("LunarLander-v3", continuous=True, max_episode_steps=MAX_EPISODE_STEPS)
+
+
+def _require_box2d():
+    try:
+        import Box2D  # noqa: F401
+        import gymnasium  # noqa: F401
+    except ImportError as error:
+        raise ImportError(
+            f"LunarLander needs gymnasium with Box2D ({error}); install it with: pip install -e \".[box2d]\""
+        ) from None
+
+
+class _LunarLander(PartiallyObserved):
+    """Args:
+      expert: "packaged" (the shipped SAC expert), "none" (no expert: for training one
+        with `cosil train-expert`), or the path of an expert directory.
+      num_workers: worker processes stepping the Box2D instances (0: this process).
+    """
+
+    fields: tuple = ()
+    observation_size = 5
+    state_size = STATE_SIZE
+    action_size = ACTION_SIZE
+    discrete = False
+    max_episode_steps = MAX_EPISODE_STEPS
+    reports_success = False
+
+    def __init__(self, expert: str = "packaged", num_workers: int = 0):
+        _require_box2d()
+        from cosil_jax.state_expert import load_expert, packaged_expert_dir
+
+        self.has_expert = expert != "none"
+        if expert == "none":
+            mu = lambda s: jnp.zeros(ACTION_SIZE)  # noqa: E731  (never read: has_expert is checked)
+        else:
+            directory = packaged_expert_dir("lunarlander") if expert == "packaged" else expert
+            mu = load_expert(directory, STATE_SIZE, ACTION_SIZE)
+        base = HostEnv(_make_gym_env, STATE_SIZE, ACTION_SIZE, MAX_EPISODE_STEPS,
+                       num_workers=num_workers)
+        fields = jnp.asarray(self.fields)
+        super().__init__(base, observe=lambda s: s[..., fields], expert=mu, max_episode_steps=MAX_EPISODE_STEPS)
+
+
+class LunarLanderP(_LunarLander):
+    fields = POSITION_FIELDS
+
+
+class LunarLanderV(_LunarLander):
+    fields = VELOCITY_FIELDS

@@ -1,0 +1,115 @@
+"""Bring-your-own envs (gymnax through the adapter), LunarLander-P/-V, state experts."""
+import gymnax
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import cosil_jax as cj
+from cosil_jax.networks import make_networks
+from cosil_jax.state_expert import load_expert, save_expert
+from envs_py.lunar_lander import POSITION_FIELDS, VELOCITY_FIELDS
+from tests.conftest import TINY
+
+
+def _balance(s):
+    """A hand-written CartPole expert on the full state (x, x_dot, theta, theta_dot)."""
+    return (s[2] + 0.5 * s[3] > 0).astype(jnp.int32)
+
+
+def _cartpole_p():
+    env, params = gymnax.make("CartPole-v1")
+    return cj.from_gymnax(env, params, observe=lambda s: s[jnp.array([0, 2])], expert=_balance,
+                          max_episode_steps=200)
+
+
+def test_gymnax_adapter_matches_gymnax_and_adds_the_expert():
+    env = _cartpole_p()
+    assert (env.observation_size, env.state_size, env.action_size, env.discrete) == (2, 4, 2, True)
+    genv, params = gymnax.make("CartPole-v1")
+    key = jax.random.PRNGKey(0)
+    state = env.reset(key)
+    key_reset, key_steps = jax.random.split(key)
+    obs, gstate = genv.reset_env(key_reset, params)
+    for t in range(30):
+        action = state.info["expert_action"]
+        assert int(action) == int(_balance(obs))
+        state = env.step(state, action)
+        key_steps, k = jax.random.split(key_steps)
+        obs, gstate, reward, done, _ = genv.step_env(k, gstate, action, params)
+        np.testing.assert_array_equal(state.info["privileged_state"], obs)
+        np.testing.assert_array_equal(state.obs, obs[jnp.array([0, 2])])
+        assert float(state.reward) == float(reward) and float(state.done) == float(done)
+
+
+def test_gymnax_adapter_truncates_at_the_step_limit_and_trains():
+    cj.register_env("cartpole_p", _cartpole_p)
+    env = cj.make_env("cartpole_p")
+
+    def run(key):
+        def step(s, _):
+            s = env.step(s, s.info["expert_action"])
+            return s, (s.done, s.info["truncation"], s.reward)
+
+        return jax.lax.scan(step, env.reset(key), None, length=200)[1]
+
+    done, truncation, reward = jax.device_get(jax.jit(run)(jax.random.PRNGKey(1)))
+    # The expert balances the pole for the whole episode: no failure, cut at step 200.
+    assert reward.sum() == 200 and done[:-1].sum() == 0 and done[-1] == 1 and truncation[-1] == 1
+    cfg = cj.load_config("configs/bumps_1d/cosil.yaml", dict(TINY, **{"env.name": "cartpole_p",
+                         "train.total_env_steps": 400, "train.eval_every": 200}))
+    out = jax.device_get(jax.jit(cj.make_train(cfg))(jax.random.PRNGKey(0)))
+    assert np.isfinite(out.metrics["train/critic_loss"]).all()
+    assert (out.metrics["eval/return"] >= 1).all()  # every CartPole step pays 1
+
+
+def test_unknown_env_lists_registered_ones_with_user_envs():
+    cj.register_env("cartpole_p", _cartpole_p)
+    with pytest.raises(cj.ConfigError, match="registered: .*cartpole_p.*lunarlander_p"):
+        cj.load_config(None, {"env.name": "cartpole"})
+
+
+@pytest.fixture(scope="module")
+def random_expert(tmp_path_factory):
+    """A Markovian actor with random weights saved as an expert directory."""
+    cfg = cj.load_config("configs/lunarlander_expert.yaml", {"network.head_sizes": [16], "network.rnn_size": 16})
+    networks = make_networks(cfg.network, 8, 2)
+    actor = networks.init(jax.random.PRNGKey(3))["actor"]
+    directory = save_expert(tmp_path_factory.mktemp("expert"), cfg, actor, 7)
+    return directory, networks, actor
+
+
+@pytest.mark.parametrize("name,fields", [("lunarlander_p", POSITION_FIELDS), ("lunarlander_v", VELOCITY_FIELDS)])
+def test_lunarlander_observes_its_fields_and_the_expert_reads_the_full_state(name, fields, random_expert):
+    directory, networks, actor = random_expert
+    env = cj.make_env(name, expert=str(directory))
+    assert (env.observation_size, env.state_size, env.action_size, env.reports_success) == (5, 8, 2, False)
+
+    def run(key):
+        def step(s, k):
+            s = env.step(s, jax.random.uniform(k, (2,), minval=-1, maxval=1))
+            return s, (s.obs, s.info["privileged_state"], s.info["expert_action"])
+
+        return jax.lax.scan(step, env.reset(key), jax.random.split(key, 20))[1]
+
+    obs, state, expert = jax.device_get(jax.jit(run)(jax.random.PRNGKey(2)))
+    np.testing.assert_array_equal(obs, state[:, list(fields)])
+    assert np.abs(state[:, 2:4]).sum() > 0  # the lander moves: velocities are not all zero
+    # mu(s) = tanh(mean(s)) of the saved actor, computed here without the loader.
+    (mean, _), _ = networks.actor(actor, jnp.zeros((20, 1, 2)), jnp.asarray(state)[:, None], networks.initial_carry((20,)))
+    np.testing.assert_allclose(expert, np.tanh(np.asarray(mean[:, 0])), rtol=1e-5, atol=1e-6)
+    env.base.close()
+
+
+def test_expert_loader_rejects_a_recurrent_policy(tmp_path):
+    cfg = cj.load_config("configs/car_flag/cosil.yaml")
+    networks = make_networks(cfg.network, 3, 1)
+    save_expert(tmp_path, cfg, networks.init(jax.random.PRNGKey(0))["actor"], 1)
+    with pytest.raises(ValueError, match="must be Markovian"):
+        load_expert(tmp_path, 3, 1)
+
+
+def test_an_imitating_algorithm_needs_an_expert():
+    cfg = cj.load_config("configs/lunarlander_expert.yaml", {"algo.name": "cosil"})
+    with pytest.raises(cj.ConfigError, match="without one"):
+        cj.make_train(cfg)

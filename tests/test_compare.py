@@ -1,0 +1,88 @@
+"""`cosil compare`: every baseline through the training loop, the table and the figure."""
+import csv
+
+import numpy as np
+import pytest
+
+from cosil_jax import cli, compare
+from tests.conftest import TINY
+
+SETS = [f"--set={k}={v}" for k, v in TINY.items()]
+BASELINES = "bc,dagger,bc2sac,bc_sac,advisor,td3"
+
+
+def _rows(path):
+    with open(path) as handle:
+        return list(csv.DictReader(handle))
+
+
+@pytest.fixture(scope="module")
+def comparison(tmp_path_factory):
+    out = tmp_path_factory.mktemp("compare")
+    code = cli.main(["compare", "car_flag", "--algos", BASELINES, "--seeds", "2", "--no-progress",
+                     "--out", str(out), *SETS, "--set=algo.p_bc=0.75"])
+    assert code == 0
+    return out
+
+
+def test_table_reports_the_final_evaluation_of_each_algorithm(comparison):
+    table = {row["algorithm"]: row for row in _rows(comparison / "comparison.csv")}
+    assert list(table) == BASELINES.split(",")
+    for algo, row in table.items():
+        finals = [float(_rows(comparison / algo / f"seed_{s}" / "metrics.csv")[-1]["eval/success"]) for s in (0, 1)]
+        assert int(row["seeds"]) == 2
+        assert float(row["final_success_mean"]) == pytest.approx(np.mean(finals))
+        assert float(row["final_success_std"]) == pytest.approx(np.std(finals))
+        # 320 training steps after a warm-up of 2 envs x one 160-step episode.
+        assert int(row["env_steps"]) == 640
+    md = (comparison / "comparison.md").read_text()
+    assert all(f"| {algo} | 2 | 640 |" in md for algo in table)
+    png = (comparison / "curves.png").read_bytes()
+    assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 10_000
+
+
+def test_each_algorithm_records_its_own_terms(comparison):
+    first, second = _rows(comparison / "bc2sac" / "seed_0" / "metrics.csv")
+    # p_BC 0.75 of 320 steps; updates follow each 4-step iteration. The first period's 40
+    # iterations all end before 240 steps; in the second, those ending at 164..236 (19 of 40) do.
+    assert float(first["train/imitation_weight"]) == pytest.approx(1.0)
+    assert float(second["train/imitation_weight"]) == pytest.approx(19 / 40)
+    bc = _rows(comparison / "bc" / "seed_0" / "metrics.csv")[0]
+    assert "train/critic_loss" not in bc and np.isfinite(float(bc["train/divergence"]))
+    advisor = _rows(comparison / "advisor" / "seed_1" / "metrics.csv")[-1]
+    assert 0.0 <= float(advisor["train/imitation_weight"]) <= 1.0
+    assert np.isfinite(float(advisor["train/il_divergence"]))
+    assert "train/alpha" not in _rows(comparison / "td3" / "seed_0" / "metrics.csv")[0]
+
+
+def test_finished_algorithms_are_reused(comparison, capsys):
+    before = (comparison / "bc" / "seed_0" / "metrics.csv").read_bytes()
+    assert cli.main(["compare", "car_flag", "--algos", "bc,td3", "--seeds", "2", "--no-progress",
+                     "--out", str(comparison), *SETS]) == 0
+    assert "bc: reusing" in capsys.readouterr().out
+    assert (comparison / "bc" / "seed_0" / "metrics.csv").read_bytes() == before
+
+
+def test_missing_config_names_the_available_ones(tmp_path, capsys):
+    assert cli.main(["compare", "bumps_1d", "--algos", "cosil,td3", "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert "no config for td3" in err and "advisor, bc, bc2sac" in err
+    assert not any(tmp_path.iterdir())  # nothing started
+
+
+def test_table_and_curves_from_hand_written_runs(tmp_path):
+    for name, values in {"a": [[0.0, 0.5], [0.5, 1.0]], "b": [[0.2, 0.2], [0.2, 0.6]]}.items():
+        for seed, curve in enumerate(values):
+            d = tmp_path / name / f"seed_{seed}"
+            d.mkdir(parents=True)
+            with open(d / "metrics.csv", "w") as handle:
+                handle.write("env_steps,eval/return,eval/success\n")
+                for step, v in zip((100, 200), curve):
+                    handle.write(f"{step},{v - 1},{v}\n")
+        (tmp_path / name / "run.json").write_text('{"seeds": [0, 1]}')
+    records = [compare.read_run(tmp_path / n) for n in "ab"]
+    rows = compare.table_rows(records, "success")
+    assert rows[0]["final_success_mean"] == pytest.approx(0.75) and rows[0]["final_success_std"] == pytest.approx(0.25)
+    assert rows[1]["final_success_mean"] == pytest.approx(0.4) and rows[1]["final_return_mean"] == pytest.approx(-0.6)
+    compare.plot_curves(records, tmp_path / "c.png", "success")
+    assert (tmp_path / "c.png").stat().st_size > 5_000
