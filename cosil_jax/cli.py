@@ -145,17 +145,18 @@ def _train_expert(args) -> int:
     run_dir = out / "run"
     run_dir.mkdir()
     code, _ = _sweep(cfg, 1, run_dir, str(args.config), show_progress=not args.no_progress)
-    if code != 0:
-        return code
-    env = cj.envs.env_from_config(cfg.env)
-    template = final_params(make_learner(networks_for(cfg, env), cfg, env.max_episode_steps).init(jax.random.PRNGKey(0)))
     directory = run_dir / f"seed_{cfg.seed}" / "checkpoints"
     step = checkpoint.latest_step(directory)
+    if code != 0 and (code != 130 or step is None):
+        return code
+    # Ctrl-C keeps what was learned: the last evaluation's checkpoint becomes the expert.
+    env = cj.envs.env_from_config(cfg.env)
+    template = final_params(make_learner(networks_for(cfg, env), cfg, env.max_episode_steps).init(jax.random.PRNGKey(0)))
     params = checkpoint.restore(directory, template)
     expert_dir = save_expert(out / "expert", cfg, params["actor"], step)
     result = make_evaluate(cfg, args.episodes)(params, jax.random.PRNGKey(args.eval_seed))
     report = {"env_steps": step, "episodes": args.episodes, "mean_return": result["return"],
-              "success": result["success"], "config_source": str(args.config)}
+              "success": result["success"], "config_source": str(args.config), "interrupted": code == 130}
     (out / "expert.json").write_text(json.dumps(report, indent=2))
     print(f"expert saved in {expert_dir}: mean return {result['return']:.1f} over {args.episodes} episodes "
           f"on the full state")

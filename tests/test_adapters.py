@@ -113,3 +113,21 @@ def test_an_imitating_algorithm_needs_an_expert():
     cfg = cj.load_config("configs/lunarlander_expert.yaml", {"algo.name": "cosil"})
     with pytest.raises(cj.ConfigError, match="without one"):
         cj.make_train(cfg)
+
+
+def test_train_expert_saves_a_loadable_markovian_expert(tmp_path, capsys):
+    import json
+
+    from cosil_jax import cli
+
+    sets = [f"--set={k}={v}" for k, v in TINY.items() if k.startswith("train.")]
+    assert cli.main(["train-expert", "configs/lunarlander_p/sac.yaml", "--out", str(tmp_path / "bad"), *sets]) == 2
+    assert "network.rnn: none" in capsys.readouterr().err
+    out = tmp_path / "expert_run"
+    assert cli.main(["train-expert", "configs/lunarlander_expert.yaml", "--out", str(out), "--episodes", "4",
+                     "--no-progress", *sets]) == 0
+    report = json.loads((out / "expert.json").read_text())
+    assert report["env_steps"] == 640 and report["episodes"] == 4 and np.isfinite(report["mean_return"])
+    mu = load_expert(out / "expert", 8, 2)
+    action = np.asarray(jax.jit(mu)(jnp.zeros(8)))
+    assert action.shape == (2,) and (np.abs(action) <= 1).all()
