@@ -10,13 +10,13 @@ import jax
 import numpy as np
 
 from cosil_jax.bridge import HostEnv
-from envs_py.lunar_lander import MAX_EPISODE_STEPS, _make_gym_env
+from envs_py.lunar_lander import MAX_EPISODE_STEPS, make_gym_env
 
 STEPS = 400
 
 
 def direct(num_envs: int) -> float:
-    envs = [_make_gym_env() for _ in range(num_envs)]
+    envs = [make_gym_env() for _ in range(num_envs)]
     for i, env in enumerate(envs):
         env.reset(seed=i)
     rng = np.random.default_rng(0)
@@ -34,7 +34,7 @@ def direct(num_envs: int) -> float:
 
 
 def bridged(num_envs: int, workers: int) -> float:
-    env = HostEnv(_make_gym_env, 8, 2, MAX_EPISODE_STEPS, num_workers=workers)
+    env = HostEnv(make_gym_env, 8, 2, MAX_EPISODE_STEPS, num_workers=workers)
 
     def run(key):
         state = jax.vmap(env.reset)(jax.random.split(key, num_envs))

@@ -16,6 +16,19 @@ import jax.numpy as jnp
 from brax.envs.base import Env, State
 
 
+def fresh_where(done, fresh: State, state: State) -> State:
+    """One env's state: the fresh episode's where done, else the running one's."""
+    return jax.tree.map(lambda a, b: jnp.where(done, a, b), fresh, state)
+
+
+def reset_if(env, done, state: State, rng) -> State:
+    """One env restarted where done: in place for an env with reset_if (host envs,
+    cosil_jax/bridge.py), else a fresh pure reset selected where done."""
+    if hasattr(env, "reset_if"):
+        return env.reset_if(done, state, rng)
+    return fresh_where(done, env.reset(rng), state)
+
+
 class SizedEnv(Env):
     """A Brax Env whose sizes are set per instance (Brax declares them as properties)."""
 
@@ -81,8 +94,7 @@ class PartiallyObserved(SizedEnv):
         if hasattr(self.base, "reset_if"):
             base_state = self.base.reset_if(done, state.pipeline_state, rng)
             return self._wrap(base_state, jnp.where(done, 0, state.info["steps"]))
-        fresh = self.reset(rng)
-        return jax.tree.map(lambda a, b: jnp.where(done, a, b), fresh, state)
+        return fresh_where(done, self.reset(rng), state)
 
     def release(self, state: State) -> State:
         if hasattr(self.base, "release"):
@@ -152,9 +164,7 @@ class FullyObserved(SizedEnv):
         return self._full(self.env.step(state, action))
 
     def reset_if(self, done, state, rng):
-        if hasattr(self.env, "reset_if"):
-            return self._full(self.env.reset_if(done, state, rng))
-        return jax.tree.map(lambda a, b: jnp.where(done, a, b), self.reset(rng), state)
+        return self._full(reset_if(self.env, done, state, rng))
 
     def release(self, state):
         return self.env.release(state) if hasattr(self.env, "release") else state

@@ -33,6 +33,8 @@ class Algorithm(NamedTuple):
     il_head: bool = False
     discrete: bool = True  # defined for discrete action spaces
     uses_expert: bool = True  # reads mu(s) (SAC and TD3 do not)
+    critic: bool = True  # trains a critic (BC and DAgger do not)
+    target_actor: bool = False  # keeps a Polyak copy of the actor (TD3's target policy)
 
 
 def _in_bc_phase(cfg: AlgoConfig, progress):
@@ -46,8 +48,9 @@ def _actor_critic(bonus, **kwargs):
 ALGORITHMS = {
     "sac": Algorithm(_actor_critic(ENTROPY), uses_expert=False),
     "cosil": Algorithm(_actor_critic(IMITATION)),
-    "bc": Algorithm(lambda networks, cfg: make_imitation_loss(networks), explore=exploration.mode),
-    "dagger": Algorithm(lambda networks, cfg: make_imitation_loss(networks), explore=exploration.dagger),
+    "bc": Algorithm(lambda networks, cfg: make_imitation_loss(networks), explore=exploration.mode, critic=False),
+    "dagger": Algorithm(lambda networks, cfg: make_imitation_loss(networks), explore=exploration.dagger,
+                        critic=False),
     "bc2sac": Algorithm(_actor_critic(
         ENTROPY,
         imitation_weight=lambda cfg, progress, d_il: jnp.asarray(_in_bc_phase(cfg, progress), jnp.float32),
@@ -59,7 +62,7 @@ ALGORITHMS = {
         il_head=True,
     ),
     "td3": Algorithm(make_td3_loss, explore=exploration.gaussian_noise, policy_delay=lambda cfg: cfg.policy_delay,
-                     discrete=False, uses_expert=False),
+                     discrete=False, uses_expert=False, target_actor=True),
 }
 
 

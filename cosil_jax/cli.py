@@ -163,6 +163,24 @@ def _train_expert(args) -> int:
     return 0
 
 
+def _reusable(run_dir: Path, cfg, num_seeds: int) -> bool:
+    """True for a finished run of exactly this config and these seeds; an error for a
+    run directory that holds anything else, which is never overwritten."""
+    import cosil_jax as cj
+
+    if not run_dir.exists() or not any(run_dir.iterdir()):
+        return False
+    if not (run_dir / "summary.json").is_file():
+        raise cj.ConfigError(f"{run_dir} holds an unfinished run (interrupted?); remove it to train it again, "
+                             "or choose another --out")
+    stored = yaml.safe_load((run_dir / "config.yaml").read_text())
+    seeds = json.loads((run_dir / "run.json").read_text())["seeds"]
+    if stored != cfg.to_dict() or seeds != [cfg.seed + i for i in range(num_seeds)]:
+        raise cj.ConfigError(f"{run_dir} holds a finished run of another config or other seeds than this "
+                             "comparison asks for; choose another --out (nothing was overwritten)")
+    return True
+
+
 def _compare(args) -> int:
     import cosil_jax as cj
     from cosil_jax import compare
@@ -185,7 +203,7 @@ def _compare(args) -> int:
     out.mkdir(parents=True, exist_ok=True)
     for algo, cfg in configs.items():
         run_dir = out / algo
-        if (run_dir / "summary.json").is_file():
+        if _reusable(run_dir, cfg, args.seeds):
             print(f"{algo}: reusing the finished run in {run_dir}")
             continue
         print(f"{algo}: training {args.seeds} seeds into {run_dir}")

@@ -1,8 +1,9 @@
 """One gradient update of a recurrent actor-critic: losses, Adam steps, Polyak targets.
 
 The algorithm (cosil_jax/algorithms.py) supplies the loss; the update is the same for
-all of them. Critics step every update; the actor and both targets step every
-policy_delay updates (TD3's delay; 1 for the others).
+all of them. Critics step every update; the actor and the targets step every
+policy_delay updates (TD3's delay; 1 for the others). The actor's gradient sees the
+critic of before this update's critic step, since one forward pass serves both.
 """
 from typing import Callable, NamedTuple
 
@@ -75,16 +76,20 @@ def make_learner(networks: Networks, cfg: Config, max_episode_steps: int) -> Lea
         trainable = Trainable(state.actor, state.critic, state.log_alpha)
         targets = Targets(state.target_actor, state.target_critic)
         grads, metrics = jax.grad(loss_fn, has_aux=True)(trainable, targets, time_major(batch, rows), key, progress)
-        critic_step, critic_opt = critic_tx.update(grads.critic, state.critic_opt)
-        critic = optax.apply_updates(state.critic, critic_step)
         actor_step, actor_opt = actor_tx.update(grads.actor, state.actor_opt)
         actor = optax.apply_updates(state.actor, actor_step)
+        critic, critic_opt, target_critic = state.critic, state.critic_opt, state.target_critic
+        if algorithm.critic:
+            critic_step, critic_opt = critic_tx.update(grads.critic, state.critic_opt)
+            critic = optax.apply_updates(state.critic, critic_step)
+            target_critic = optax.incremental_update(critic, state.target_critic, algo.tau)
         log_alpha, alpha_opt = state.log_alpha, state.alpha_opt
         if algo.autotune_alpha:
             alpha_step, alpha_opt = alpha_tx.update(grads.log_alpha, state.alpha_opt)
             log_alpha = optax.apply_updates(state.log_alpha, alpha_step)
-        target_actor = optax.incremental_update(actor, state.target_actor, algo.tau)
-        target_critic = optax.incremental_update(critic, state.target_critic, algo.tau)
+        target_actor = state.target_actor
+        if algorithm.target_actor:
+            target_actor = optax.incremental_update(actor, state.target_actor, algo.tau)
         if policy_delay > 1:
             # The actor and the targets keep their old values between delayed steps.
             delayed = state.updates % policy_delay == 0

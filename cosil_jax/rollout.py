@@ -9,6 +9,7 @@ import jax
 import jax.numpy as jnp
 from jax import lax
 
+from cosil_jax import adapters
 from cosil_jax import buffer as buffer_lib
 from cosil_jax.exploration import policy_mode
 from cosil_jax.networks import Networks
@@ -60,10 +61,7 @@ def _where_done(done, new, old):
 def reset_where(env, done, state, key):
     """Restarts the envs whose episode ended. A host env (cosil_jax/bridge.py) resets
     those instances in place; a pure env computes fresh states for all and selects."""
-    keys = jax.random.split(key, done.shape[0])
-    if hasattr(env, "reset_if"):
-        return jax.vmap(env.reset_if)(done, state, keys)
-    return _where_done(done, jax.vmap(env.reset)(keys), state)
+    return jax.vmap(lambda d, s, k: adapters.reset_if(env, d, s, k))(done, state, jax.random.split(key, done.shape[0]))
 
 
 def release(env, state):

@@ -13,16 +13,11 @@ import jax.numpy as jnp
 from cosil_jax.adapters import PartiallyObserved
 from cosil_jax.bridge import HostEnv
 
-MAX_EPISODE_STEPS = 160
+from envs_py.gym_factories import LUNAR_LANDER_STEPS as MAX_EPISODE_STEPS
+from envs_py.gym_factories import lunar_lander as make_gym_env
 STATE_SIZE, ACTION_SIZE = 8, 2
 POSITION_FIELDS = (0, 1, 4, 6, 7)
 VELOCITY_FIELDS = (2, 3, 5, 6, 7)
-
-
-def _make_gym_env():
-    import gymnasium as gym
-
-    return gym.make("LunarLander-v3", continuous=True, max_episode_steps=MAX_EPISODE_STEPS)
 
 
 def _require_box2d():
@@ -60,7 +55,7 @@ class _LunarLander(PartiallyObserved):
         else:
             directory = packaged_expert_dir("lunarlander") if expert == "packaged" else expert
             mu = load_expert(directory, STATE_SIZE, ACTION_SIZE)
-        base = HostEnv(_make_gym_env, STATE_SIZE, ACTION_SIZE, MAX_EPISODE_STEPS,
+        base = HostEnv(make_gym_env, STATE_SIZE, ACTION_SIZE, MAX_EPISODE_STEPS,
                        num_workers=num_workers)
         fields = jnp.asarray(self.fields)
         super().__init__(base, observe=lambda s: s[..., fields], expert=mu, max_episode_steps=MAX_EPISODE_STEPS)

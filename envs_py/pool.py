@@ -10,9 +10,10 @@ and traceback; a worker that dies or stops answering is an error too, never a ha
 Workers are daemons that also exit when their parent disappears, and `close()` (also
 run at interpreter exit) stops them.
 """
-import atexit
 import multiprocessing as mp
 import os
+import signal
+import threading
 import traceback
 import weakref
 from typing import Callable
@@ -61,6 +62,8 @@ class _Instances:
 
 
 def _worker(conn, make_env, parent_pid):
+    # Ctrl-C reaches the whole process group; the parent decides how training stops.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     instances = _Instances(make_env)
     while True:
         # Poll with a timeout so that a worker whose parent was killed exits too.
@@ -100,14 +103,18 @@ class EnvPool:
                 process.start()
                 child.close()
                 self._workers.append((process, parent))
-        self._finalizer = weakref.finalize(self, EnvPool._shutdown, self._workers)
-        atexit.register(self._finalizer)
+        self._finalizer = weakref.finalize(self, EnvPool._shutdown, self._workers)  # also runs at exit
+        # Calls from different parts of one jitted program (training and evaluation envs)
+        # are not ordered against each other; one at a time keeps every pipe in step.
+        self._lock = threading.RLock()
+        self._broken = None  # the first EnvError: a pipe may hold a late answer after it
 
     # -- ids ---------------------------------------------------------------------------
 
     def allocate(self, n: int) -> np.ndarray:
         """n instance ids, reusing released ones first (their envs are kept)."""
-        ids = [self._free.pop(0) if self._free else self._new_id() for _ in range(n)]
+        with self._lock:
+            ids = [self._free.pop(0) if self._free else self._new_id() for _ in range(n)]
         return np.asarray(ids, np.int32)
 
     def _new_id(self) -> int:
@@ -115,10 +122,11 @@ class EnvPool:
         return self._next_id - 1
 
     def release(self, ids) -> None:
-        for i in np.asarray(ids).ravel().tolist():
-            if i not in self._free:
-                self._free.append(int(i))
-        self._free.sort()
+        with self._lock:
+            for i in np.asarray(ids).ravel().tolist():
+                if i not in self._free:
+                    self._free.append(int(i))
+            self._free.sort()
 
     # -- batched commands --------------------------------------------------------------
 
@@ -138,7 +146,16 @@ class EnvPool:
 
     def _call(self, command, ids, args_for):
         """Runs command on every worker's share of ids; {position in ids: result}."""
-        ids = np.asarray(ids).ravel().tolist()
+        with self._lock:
+            if self._broken is not None:
+                raise EnvError(f"the environment pool stopped after an earlier error: {self._broken}")
+            try:
+                return self._call_unlocked(command, np.asarray(ids).ravel().tolist(), args_for)
+            except EnvError as error:
+                self._broken = error
+                raise
+
+    def _call_unlocked(self, command, ids, args_for):
         if self._local is not None:
             return self._unpack(range(len(ids)), self._local_call(command, ids, args_for(slice(None))))
         shares = {}

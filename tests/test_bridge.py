@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from cosil_jax.bridge import SEED_RANGE, HostEnv
-from envs_py.lunar_lander import MAX_EPISODE_STEPS, _make_gym_env
+from envs_py.lunar_lander import MAX_EPISODE_STEPS, make_gym_env
 from envs_py.pool import EnvError, EnvPool
 
 NUM_STEPS = 60
@@ -34,7 +34,7 @@ def _rollout(env, num_envs):
 
 @pytest.fixture(scope="module")
 def lunar():
-    env = HostEnv(_make_gym_env, 8, 2, MAX_EPISODE_STEPS)
+    env = HostEnv(make_gym_env, 8, 2, MAX_EPISODE_STEPS)
     yield env
     env.close()
 
@@ -43,7 +43,7 @@ def test_bridge_returns_exactly_what_the_python_env_returns(lunar):
     key = jax.random.PRNGKey(11)
     actions, obs, rewards, dones = jax.device_get(jax.jit(_rollout(lunar, 1))(key))
     seed = int(jax.random.randint(jax.random.split(key, 1)[0], (), 0, SEED_RANGE))
-    direct = _make_gym_env()
+    direct = make_gym_env()
     direct.reset(seed=seed)
     for t in range(NUM_STEPS):
         o, r, terminated, truncated, _ = direct.step(actions[t, 0])
@@ -73,7 +73,7 @@ def test_one_host_call_per_step_for_all_seeds_and_envs():
             calls.append(handles.shape)
             return super()._host_step(handles, actions)
 
-    env = Counting(_make_gym_env, 8, 2, MAX_EPISODE_STEPS)
+    env = Counting(make_gym_env, 8, 2, MAX_EPISODE_STEPS)
     jax.block_until_ready(jax.jit(jax.vmap(_rollout(env, 3)))(jax.random.split(jax.random.PRNGKey(0), 2)))
     env.close()
     assert calls == [(2, 3)] * NUM_STEPS
@@ -126,7 +126,7 @@ def test_an_env_that_raises_stops_training_with_its_message(workers):
 
 
 def test_workers_step_like_the_local_pool_and_are_cleaned_up():
-    local, pooled = EnvPool(_make_gym_env), EnvPool(_make_gym_env, num_workers=2)
+    local, pooled = EnvPool(make_gym_env), EnvPool(make_gym_env, num_workers=2)
     ids = local.allocate(4)
     assert (ids == pooled.allocate(4)).all()
     seeds = [3, 4, 5, 6]
@@ -140,13 +140,16 @@ def test_workers_step_like_the_local_pool_and_are_cleaned_up():
     processes[1].join()
     with pytest.raises(EnvError, match="died|did not answer"):
         pooled.step(ids, actions)
+    # A pipe may still hold a late answer: the pool refuses to go on rather than misread it.
+    with pytest.raises(EnvError, match="stopped after an earlier error"):
+        pooled.step(ids, actions)
     pooled.close()
     local.close()
     assert not any(p.is_alive() for p in processes)
 
 
 def test_released_instances_are_reused():
-    pool = EnvPool(_make_gym_env)
+    pool = EnvPool(make_gym_env)
     first = pool.allocate(3)
     pool.release(first[1:])
     np.testing.assert_array_equal(pool.allocate(3), [1, 2, 3])

@@ -55,11 +55,16 @@ def test_each_algorithm_records_its_own_terms(comparison):
     assert "train/alpha" not in _rows(comparison / "td3" / "seed_0" / "metrics.csv")[0]
 
 
-def test_finished_algorithms_are_reused(comparison, capsys):
+def test_finished_algorithms_are_reused_only_for_the_same_config(comparison, capsys):
     before = (comparison / "bc" / "seed_0" / "metrics.csv").read_bytes()
-    assert cli.main(["compare", "car_flag", "--algos", "bc,td3", "--seeds", "2", "--no-progress",
-                     "--out", str(comparison), *SETS]) == 0
+    args = ["compare", "car_flag", "--algos", "bc,td3", "--no-progress", "--out", str(comparison), *SETS,
+            "--set=algo.p_bc=0.75"]
+    assert cli.main([*args, "--seeds", "2"]) == 0
     assert "bc: reusing" in capsys.readouterr().out
+    # Other seeds or another setting: an error, and the finished runs stay as they were.
+    assert cli.main([*args, "--seeds", "3"]) == 2
+    assert cli.main([*args, "--seeds", "2", "--set=train.batch_size=8"]) == 2
+    assert "another config or other seeds" in capsys.readouterr().err
     assert (comparison / "bc" / "seed_0" / "metrics.csv").read_bytes() == before
 
 
