@@ -173,7 +173,8 @@ def _reusable(run_dir: Path, cfg, num_seeds: int) -> bool:
     if not (run_dir / "summary.json").is_file():
         raise cj.ConfigError(f"{run_dir} holds an unfinished run (interrupted?); remove it to train it again, "
                              "or choose another --out")
-    stored = yaml.safe_load((run_dir / "config.yaml").read_text())
+    # Read back through load_config, so that keys added to the config since keep their defaults.
+    stored = cj.load_config(run_dir / "config.yaml").to_dict()
     seeds = json.loads((run_dir / "run.json").read_text())["seeds"]
     if stored != cfg.to_dict() or seeds != [cfg.seed + i for i in range(num_seeds)]:
         raise cj.ConfigError(f"{run_dir} holds a finished run of another config or other seeds than this "
