@@ -131,3 +131,26 @@ def test_train_expert_saves_a_loadable_markovian_expert(tmp_path, capsys):
     mu = load_expert(out / "expert", 8, 2)
     action = np.asarray(jax.jit(mu)(jnp.zeros(8)))
     assert action.shape == (2,) and (np.abs(action) <= 1).all()
+
+
+def test_the_packaged_lunarlander_expert_lands_better_than_chance():
+    # The shipped expert (docs/RESULTS.md: mean return 84.9 over 100 episodes) acting on
+    # the full state through the bridge, against uniformly random actions (about -200).
+    env = cj.make_env("lunarlander_p")
+
+    def episode_returns(key, use_expert):
+        state = jax.vmap(env.reset)(jax.random.split(key, 8))
+
+        def step(carry, k):
+            s, alive, ret = carry
+            random = jax.random.uniform(k, (8, 2), minval=-1, maxval=1)
+            s = jax.vmap(env.step)(s, s.info["expert_action"] if use_expert else random)
+            return (s, alive * (1 - s.done), ret + alive * s.reward), None
+
+        init = (state, jnp.ones(8), jnp.zeros(8))
+        return jax.lax.scan(step, init, jax.random.split(key, 160))[0][2]
+
+    expert = float(jnp.mean(jax.jit(lambda k: episode_returns(k, True))(jax.random.PRNGKey(0))))
+    random = float(jnp.mean(jax.jit(lambda k: episode_returns(k, False))(jax.random.PRNGKey(0))))
+    assert expert > 0 > random and expert - random > 150, (expert, random)
+    env.base.close()
