@@ -3,6 +3,7 @@
 Sequences are time-major, [T, B, ...]. The actor and the critic each own a recurrent
 encoder whose input at step t is (previous action, current observation).
 """
+import math
 from typing import Any, NamedTuple, Optional, Sequence
 
 import flax.linen as nn
@@ -49,6 +50,28 @@ def flatten_leading(x):
     return x.reshape(-1, x.shape[-1]), lambda y: y.reshape(lead + y.shape[-1:])
 
 
+def orthogonal(key, shape, dtype=jnp.float32):
+    """A random matrix with orthonormal rows (or columns, when taller than wide): the
+    polar factor of a Gaussian matrix, which is Haar-distributed like the QR-based
+    initialiser, computed with matmuls only (Newton-Schulz iterations).
+
+    Why not flax's orthogonal(): its QR runs in LAPACK, and under vmap (a seed sweep)
+    the batched QR's parallel map deadlocked XLA's thread pool on this 2-core CPU: two
+    concurrent QRs each waited for pool threads the other held, and training hung at 0%
+    CPU right after compiling.
+    """
+    rows, cols = shape
+    tall = rows > cols
+    g = jax.random.normal(key, (cols, rows) if tall else (rows, cols), jnp.float32)
+    short, long = sorted(g.shape)
+    # Singular values of g lie near [sqrt(long) - sqrt(short), sqrt(long) + sqrt(short)];
+    # scaled into (0, 1) they converge to 1 under x <- 1.5 x - 0.5 x x^T x.
+    x = g / (1.2 * (math.sqrt(long) + math.sqrt(short)))
+    for _ in range(30):
+        x = 1.5 * x - 0.5 * (x @ x.T) @ x
+    return (x.T if tall else x).astype(dtype)
+
+
 class GRU(nn.Module):
     """GRU whose input projections for all steps are one matmul; only the recurrence scans
     (cosil_jax/gru.py, with its hand-written backward pass)."""
@@ -60,7 +83,7 @@ class GRU(nn.Module):
     def __call__(self, xs, carry):
         flat, unflatten = flatten_leading(xs)
         x_proj = unflatten(dense(3 * self.size, self.matmul_dtype, name="input")(flat))
-        w_h = self.param("hidden_kernel", nn.initializers.orthogonal(), (self.size, 3 * self.size))
+        w_h = self.param("hidden_kernel", orthogonal, (self.size, 3 * self.size))
         b_h = self.param("hidden_bias", nn.initializers.zeros, (3 * self.size,))
         hs = gru_scan(w_h, b_h, x_proj, carry, MATMUL_DTYPES[self.matmul_dtype])
         return hs, hs[-1]
@@ -84,7 +107,7 @@ class LSTM(nn.Module):
     def __call__(self, xs, carry):
         flat, unflatten = flatten_leading(xs)
         x_proj = unflatten(dense(4 * self.size, self.matmul_dtype, name="input")(flat))
-        w_h = self.param("hidden_kernel", nn.initializers.orthogonal(), (self.size, 4 * self.size))
+        w_h = self.param("hidden_kernel", orthogonal, (self.size, 4 * self.size))
         dtype = MATMUL_DTYPES[self.matmul_dtype]
 
         def step(hc, xp):

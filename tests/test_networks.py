@@ -1,4 +1,7 @@
 """Networks: acting step by step must see the same history as training on the sequence."""
+import dataclasses
+import re
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -64,3 +67,22 @@ def test_memoryless_encoder_sees_only_the_current_observation():
     (mean2, _), _ = networks.actor(params, actions * 3, shuffled, networks.initial_carry((2,)))
     np.testing.assert_allclose(mean[4], mean2[4], rtol=1e-6)
     assert not np.allclose(mean[0], mean2[0])
+
+
+@pytest.mark.parametrize("shape", [(128, 384), (128, 512), (384, 128), (32, 32)])
+def test_orthogonal_init_without_lapack(shape):
+    from cosil_jax.networks import orthogonal
+
+    w = np.asarray(orthogonal(jax.random.PRNGKey(0), shape), np.float64)
+    gram = w @ w.T if shape[0] <= shape[1] else w.T @ w
+    np.testing.assert_allclose(gram, np.eye(min(shape)), atol=2e-5)
+    assert not np.allclose(w, orthogonal(jax.random.PRNGKey(1), shape))
+
+
+def test_vmapped_network_init_has_no_qr():
+    # A batched LAPACK QR under vmap deadlocked XLA's thread pool (see networks.orthogonal).
+    cfg = cj.load_config("configs/car_flag/cosil.yaml", {"network.rnn_size": 8, "network.head_sizes": [8]})
+    for rnn in ("gru", "lstm"):
+        networks = make_networks(dataclasses.replace(cfg.network, rnn=rnn), obs_size=3, action_size=1)
+        jaxpr = str(jax.make_jaxpr(jax.vmap(networks.init))(jax.random.split(jax.random.PRNGKey(0), 4)))
+        assert not re.search(r"= (qr|householder_product|geqrf|orgqr)\b", jaxpr)
