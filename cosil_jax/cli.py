@@ -133,9 +133,8 @@ def _train_expert(args) -> int:
 
     import cosil_jax as cj
     from cosil_jax import checkpoint
-    from cosil_jax.learner import make_learner
     from cosil_jax.state_expert import save_expert
-    from cosil_jax.train import final_params, make_evaluate, networks_for
+    from cosil_jax.train import make_evaluate, params_template
 
     cfg = cj.load_config(args.config, _overrides(args))
     if not cfg.env.observe_state or cfg.network.rnn != "none":
@@ -150,9 +149,7 @@ def _train_expert(args) -> int:
     if code != 0 and (code != 130 or step is None):
         return code
     # Ctrl-C keeps what was learned: the last evaluation's checkpoint becomes the expert.
-    env = cj.envs.env_from_config(cfg.env)
-    template = final_params(make_learner(networks_for(cfg, env), cfg, env.max_episode_steps).init(jax.random.PRNGKey(0)))
-    params = checkpoint.restore(directory, template)
+    params = checkpoint.restore(directory, params_template(cfg))
     expert_dir = save_expert(out / "expert", cfg, params["actor"], step)
     result = make_evaluate(cfg, args.episodes)(params, jax.random.PRNGKey(args.eval_seed))
     report = {"env_steps": step, "episodes": args.episodes, "mean_return": result["return"],
@@ -226,17 +223,14 @@ def _eval(args) -> int:
 
     import cosil_jax as cj
     from cosil_jax import checkpoint
-    from cosil_jax.learner import make_learner
-    from cosil_jax.train import final_params, make_evaluate, networks_for
+    from cosil_jax.train import make_evaluate, params_template
 
     run_dir = Path(args.run_dir)
     if not (run_dir / "config.yaml").is_file():
         raise cj.ConfigError(f"{run_dir} is not a run directory (no config.yaml)")
     cfg = cj.load_config(run_dir / "config.yaml")
     seeds = json.loads((run_dir / "run.json").read_text())["seeds"]
-    env = cj.envs.env_from_config(cfg.env)
-    networks = networks_for(cfg, env)
-    template = final_params(make_learner(networks, cfg, env.max_episode_steps).init(jax.random.PRNGKey(0)))
+    template = params_template(cfg)
     evaluate = make_evaluate(cfg, args.episodes)  # one compile for all seeds
     for seed in seeds:
         directory = run_dir / f"seed_{seed}" / "checkpoints"

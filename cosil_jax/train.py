@@ -74,6 +74,13 @@ def final_params(learner: LearnerState) -> dict:
     return {"actor": learner.actor, "critic": learner.critic, "log_alpha": learner.log_alpha}
 
 
+def params_template(cfg: Config) -> dict:
+    """Params shaped as cfg's training saves them: the template to restore a checkpoint."""
+    env = env_from_config(cfg.env)
+    learner = make_learner(networks_for(cfg, env), cfg, env.max_episode_steps)
+    return final_params(learner.init(jax.random.PRNGKey(0)))
+
+
 def networks_for(cfg: Config, env) -> Networks:
     """The networks of cfg's algorithm (ADVISOR's adds the pi_IL head) for env."""
     return networks_for_env(cfg.network, env, il_head=get_algorithm(cfg.algo.name).il_head)
