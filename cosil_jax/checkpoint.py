@@ -1,4 +1,5 @@
-"""Orbax checkpoints of trained params, one directory of steps per seed.
+"""Orbax checkpoints, one directory of numbered steps per seed and kind: trained params
+(steps are env steps) and whole training states to resume from (steps are evaluations).
 
 Orbax writes each step into a temporary directory and renames it when complete, so an
 interrupted save never replaces the last readable checkpoint.
@@ -22,14 +23,15 @@ def _manager(directory: Path, read_only: bool = False) -> ocp.CheckpointManager:
 
 
 class CheckpointWriter:
-    """Saves numbered checkpoints of one seed's params into `directory`."""
+    """Saves numbered checkpoints of one seed's tree (params, or a TrainState) into `directory`."""
 
     def __init__(self, directory: Path):
         self._manager = _manager(directory)
 
-    def save(self, step: int, params) -> None:
-        params = jax.tree.map(np.asarray, params)
-        self._manager.save(int(step), args=ocp.args.StandardSave(params))
+    def save(self, step: int, tree) -> None:
+        # Orbax refuses zero-size arrays (an MJX state has some); `restore` recreates them.
+        tree = jax.tree.map(lambda x: np.asarray(x) if np.size(x) else None, tree)
+        self._manager.save(int(step), args=ocp.args.StandardSave(tree))
         self._manager.wait_until_finished()
 
     def close(self) -> None:
@@ -42,11 +44,31 @@ def latest_step(directory: Path):
     return _manager(directory, read_only=True).latest_step()
 
 
+def all_steps(directory: Path) -> list:
+    """The steps saved in `directory`, ascending ([] when there is none)."""
+    if not Path(directory).is_dir():
+        return []
+    return sorted(_manager(directory, read_only=True).all_steps())
+
+
+def delete_after(directory: Path, step: int) -> None:
+    """Removes the checkpoints of steps after `step` (outputs a resumed run recomputes)."""
+    if not Path(directory).is_dir():
+        return
+    manager = _manager(directory)
+    for later in [s for s in manager.all_steps() if s > step]:
+        manager.delete(later)
+    manager.close()
+
+
 def restore(directory: Path, template, step=None):
-    """Params saved in `directory` (the latest step by default), shaped like `template`."""
+    """The tree saved in `directory` (the latest step by default) as numpy arrays, shaped
+    like `template` (arrays or jax.ShapeDtypeStruct)."""
     manager = _manager(directory, read_only=True)
     step = manager.latest_step() if step is None else step
     if step is None:
         raise FileNotFoundError(f"no checkpoint in {directory}")
-    abstract = jax.tree.map(np.asarray, template)
-    return manager.restore(step, args=ocp.args.StandardRestore(abstract))
+    abstract = jax.tree.map(lambda x: jax.ShapeDtypeStruct(np.shape(x), x.dtype) if np.size(x) else None, template)
+    restored = manager.restore(step, args=ocp.args.StandardRestore(abstract))
+    return jax.tree.map(lambda r, t: np.zeros(np.shape(t), t.dtype) if r is None else r, restored, template,
+                        is_leaf=lambda x: x is None)

@@ -1,5 +1,5 @@
-"""The `cosil` command line: train a config over seeds, compare algorithms on a domain,
-evaluate a finished run."""
+"""The `cosil` command line: train a config over seeds, resume an unfinished run, compare
+algorithms on a domain, evaluate a finished run."""
 import argparse
 import json
 import signal
@@ -45,10 +45,38 @@ def _new_run_dir(out: Path) -> Path:
     return out
 
 
-def _sweep(cfg, num_seeds: int, out: Path, config_source: str, show_progress: bool):
-    """Trains cfg over num_seeds seeds as one vmapped run recorded in `out`.
+def _start_run(cfg, num_seeds: int, out: Path, config_source: str, show_progress: bool):
+    """Trains cfg over num_seeds seeds as one vmapped run recorded in `out` (empty).
 
     Returns (exit code, summary dict or None)."""
+    seeds = [cfg.seed + i for i in range(num_seeds)]
+    (out / "config.yaml").write_text(yaml.safe_dump(cfg.to_dict(), sort_keys=False))
+    (out / "run.json").write_text(json.dumps({"seeds": seeds, "config_source": config_source}, indent=2))
+    return _sweep(cfg, seeds, out, show_progress)
+
+
+def _resume_run(run_dir: Path, show_progress: bool):
+    """Continues the unfinished run in run_dir from the last training state that every
+    seed saved. Returns (exit code, summary dict or None)."""
+    import cosil_jax as cj
+    from cosil_jax import resume
+    from cosil_jax.train import run_shape
+
+    point = resume.prepare(run_dir)
+    shape = run_shape(point.cfg, cj.envs.env_spec(point.cfg.env.name).max_episode_steps)
+    print(f"resuming {run_dir} after evaluation {point.start_eval} of {shape.num_evals} "
+          f"({point.env_steps} env steps per seed)")
+    if point.start_eval == shape.num_evals:  # stopped after its last evaluation, before the summary
+        return 0, _finish(run_dir, point.seeds, point.wall_offset)
+    return _sweep(point.cfg, point.seeds, run_dir, show_progress, start_eval=point.start_eval,
+                  states=point.states, wall_offset=point.wall_offset, resumed_at_steps=point.env_steps)
+
+
+def _sweep(cfg, seeds, out: Path, show_progress: bool, start_eval: int = 0, states=None,
+           wall_offset: float = 0.0, resumed_at_steps: int = 0):
+    """Trains cfg over `seeds` as one vmapped run recorded in `out`, from the start or,
+    with start_eval > 0, from `states` (the TrainStates after evaluation start_eval - 1,
+    stacked over seeds). Returns (exit code, summary dict or None)."""
     import jax
     import jax.numpy as jnp
 
@@ -56,18 +84,17 @@ def _sweep(cfg, num_seeds: int, out: Path, config_source: str, show_progress: bo
     from cosil_jax.reporting import RunReporter, TrainingInterrupted
     from cosil_jax.train import run_shape
 
-    seeds = [cfg.seed + i for i in range(num_seeds)]
-    (out / "config.yaml").write_text(yaml.safe_dump(cfg.to_dict(), sort_keys=False))
-    (out / "run.json").write_text(json.dumps({"seeds": seeds, "config_source": config_source}, indent=2))
-
     shape = run_shape(cfg, cj.envs.env_spec(cfg.env.name).max_episode_steps)
     total_iterations = shape.num_evals * shape.iterations_per_eval
     total_steps = cfg.train.total_env_steps + shape.warmup_steps * cfg.train.num_envs
     keys = jnp.stack([jax.random.PRNGKey(s) for s in seeds])
     reporter = RunReporter(out, list(keys), seeds, total_steps, progress_every=max(1, total_iterations // 200),
-                           show_progress=show_progress)
-    train = cj.make_train(cfg, reporter.reporter)
+                           show_progress=show_progress, resumed_at_steps=resumed_at_steps, wall_offset=wall_offset)
+    train = cj.make_train(cfg, reporter.reporter, start_eval=start_eval)
     run = jax.jit(jax.vmap(train)) if len(seeds) > 1 else jax.jit(train)
+    args = (keys,) if len(seeds) > 1 else (keys[0],)
+    if states is not None:
+        args += (states,)
 
     def request_stop(signum, frame):
         if reporter.stop_requested:  # a second Ctrl-C: stop waiting for the next callback
@@ -75,9 +102,8 @@ def _sweep(cfg, num_seeds: int, out: Path, config_source: str, show_progress: bo
         reporter.stop_requested = True
 
     previous = signal.signal(signal.SIGINT, request_stop)
-    start = time.time()
     try:
-        metrics = _run_interruptibly(lambda: jax.device_get(run(keys if len(seeds) > 1 else keys[0]).metrics))
+        _run_interruptibly(lambda: jax.block_until_ready(run(*args)))
     except BaseException as error:
         reporter.close()
         if reporter.error is not None:
@@ -85,19 +111,36 @@ def _sweep(cfg, num_seeds: int, out: Path, config_source: str, show_progress: bo
             return 1, None
         if reporter.stop_requested or isinstance(error, (TrainingInterrupted, KeyboardInterrupt)):
             steps = reporter.last_checkpoint
-            print(f"\ninterrupted; last checkpoints (env steps per seed): {steps} in {out}", file=sys.stderr)
+            print(f"\ninterrupted; last checkpoints (env steps per seed): {steps} in {out}; "
+                  f"`cosil resume {out}` continues the run", file=sys.stderr)
             return 130, None
         raise
     finally:
         signal.signal(signal.SIGINT, previous)
     reporter.close()
-    wall = time.time() - start
-    success = metrics["eval/success"].reshape(len(seeds), -1)[:, -1]
-    returns = metrics["eval/return"].reshape(len(seeds), -1)[:, -1]
-    summary = {"seeds": seeds, "wall_seconds": wall, "final_eval_success": success.tolist(),
-               "final_eval_return": returns.tolist()}
+    if reporter.error is not None:  # the last checkpoints failed to save
+        print(f"error: {reporter.error}", file=sys.stderr)
+        return 1, None
+    return 0, _finish(out, seeds, time.time() - reporter.start_time)
+
+
+def _finish(out: Path, seeds, wall: float) -> dict:
+    """Writes summary.json of a completed run from its metrics.csv files, and drops the
+    training states kept for resuming (the params checkpoints stay)."""
+    import csv
+    import shutil
+
+    final = []
+    for seed in seeds:
+        with open(out / f"seed_{seed}" / "metrics.csv") as handle:
+            final.append(list(csv.DictReader(handle))[-1])
+    summary = {"seeds": list(seeds), "wall_seconds": wall,
+               "final_eval_success": [float(row["eval/success"]) for row in final],
+               "final_eval_return": [float(row["eval/return"]) for row in final]}
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
-    return 0, summary
+    for seed in seeds:
+        shutil.rmtree(out / f"seed_{seed}" / "resume", ignore_errors=True)
+    return summary
 
 
 def _overrides(args) -> dict:
@@ -119,12 +162,22 @@ def _train(args) -> int:
     cfg = cj.load_config(args.config, _overrides(args))
     _check_seeds(args.seeds)
     out = _new_run_dir(Path(args.out or f"runs/{cfg.env.name}_{cfg.algo.name}_{time.strftime('%Y%m%d-%H%M%S')}"))
-    code, summary = _sweep(cfg, args.seeds, out, str(args.config), show_progress=not args.no_progress)
+    code, summary = _start_run(cfg, args.seeds, out, str(args.config), show_progress=not args.no_progress)
+    return _report(code, summary, out)
+
+
+def _report(code: int, summary, out: Path) -> int:
     if code == 0:
         print(f"done in {summary['wall_seconds']:.0f} s: final eval success {summary['final_eval_success']} "
               f"return {[round(r, 3) for r in summary['final_eval_return']]}")
         print(f"run directory: {out}")
     return code
+
+
+def _resume(args) -> int:
+    run_dir = Path(args.run_dir)
+    code, summary = _resume_run(run_dir, show_progress=not args.no_progress)
+    return _report(code, summary, run_dir)
 
 
 def _train_expert(args) -> int:
@@ -143,7 +196,7 @@ def _train_expert(args) -> int:
     out = _new_run_dir(Path(args.out))
     run_dir = out / "run"
     run_dir.mkdir()
-    code, _ = _sweep(cfg, 1, run_dir, str(args.config), show_progress=not args.no_progress)
+    code, _ = _start_run(cfg, 1, run_dir, str(args.config), show_progress=not args.no_progress)
     directory = run_dir / f"seed_{cfg.seed}" / "checkpoints"
     step = checkpoint.latest_step(directory)
     if code != 0 and (code != 130 or step is None):
@@ -160,23 +213,23 @@ def _train_expert(args) -> int:
     return 0
 
 
-def _reusable(run_dir: Path, cfg, num_seeds: int) -> bool:
-    """True for a finished run of exactly this config and these seeds; an error for a
-    run directory that holds anything else, which is never overwritten."""
+def _run_status(run_dir: Path, cfg, num_seeds: int) -> str:
+    """'new' (empty or absent), 'finished' or 'unfinished' for a run of exactly this config
+    and these seeds; an error for a run directory that holds anything else, which is
+    never overwritten."""
     import cosil_jax as cj
 
     if not run_dir.exists() or not any(run_dir.iterdir()):
-        return False
-    if not (run_dir / "summary.json").is_file():
-        raise cj.ConfigError(f"{run_dir} holds an unfinished run (interrupted?); remove it to train it again, "
-                             "or choose another --out")
+        return "new"
+    if not (run_dir / "config.yaml").is_file() or not (run_dir / "run.json").is_file():
+        raise cj.ConfigError(f"{run_dir} is not empty and is not a run directory; choose another --out")
     # Read back through load_config, so that keys added to the config since keep their defaults.
     stored = cj.load_config(run_dir / "config.yaml").to_dict()
     seeds = json.loads((run_dir / "run.json").read_text())["seeds"]
     if stored != cfg.to_dict() or seeds != [cfg.seed + i for i in range(num_seeds)]:
-        raise cj.ConfigError(f"{run_dir} holds a finished run of another config or other seeds than this "
-                             "comparison asks for; choose another --out (nothing was overwritten)")
-    return True
+        raise cj.ConfigError(f"{run_dir} holds a run of another config or other seeds than this comparison "
+                             "asks for; choose another --out (nothing was overwritten)")
+    return "finished" if (run_dir / "summary.json").is_file() else "unfinished"
 
 
 def _compare(args) -> int:
@@ -201,12 +254,17 @@ def _compare(args) -> int:
     out.mkdir(parents=True, exist_ok=True)
     for algo, cfg in configs.items():
         run_dir = out / algo
-        if _reusable(run_dir, cfg, args.seeds):
+        status = _run_status(run_dir, cfg, args.seeds)
+        if status == "finished":
             print(f"{algo}: reusing the finished run in {run_dir}")
             continue
-        print(f"{algo}: training {args.seeds} seeds into {run_dir}")
-        code, _ = _sweep(cfg, args.seeds, _new_run_dir(run_dir), str(config_dir / f"{algo}.yaml"),
-                         show_progress=not args.no_progress)
+        if status == "unfinished":
+            print(f"{algo}: continuing the unfinished run in {run_dir}")
+            code, _ = _resume_run(run_dir, show_progress=not args.no_progress)
+        else:
+            print(f"{algo}: training {args.seeds} seeds into {run_dir}")
+            code, _ = _start_run(cfg, args.seeds, _new_run_dir(run_dir), str(config_dir / f"{algo}.yaml"),
+                                 show_progress=not args.no_progress)
         if code != 0:
             return code
     metric = compare.metric_for(configs[algos[0]].env.name)
@@ -256,6 +314,10 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--out", help="run directory (default runs/<env>_<algo>_<time>)")
     train.add_argument("--no-progress", action="store_true", help="no progress bar")
     train.set_defaults(func=_train)
+    res = sub.add_parser("resume", help="continue an unfinished (interrupted or killed) run directory")
+    res.add_argument("run_dir", help="a run directory of cosil train or of one algorithm of cosil compare")
+    res.add_argument("--no-progress", action="store_true", help="no progress bar")
+    res.set_defaults(func=_resume)
     te = sub.add_parser("train-expert", help="train a Markovian state expert and save it")
     te.add_argument("config", help="YAML config with env.observe_state: true and network.rnn: none")
     te.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a config key")
@@ -273,7 +335,7 @@ def build_parser() -> argparse.ArgumentParser:
                      help="override a config key for every algorithm")
     cmp.add_argument("--configs", default="configs", help="the folder holding <domain>/<algo>.yaml")
     cmp.add_argument("--out", help="comparison directory (default runs/compare_<domain>_<time>); "
-                                   "algorithms already finished there are reused")
+                                   "algorithms finished there are reused, unfinished ones resumed")
     cmp.add_argument("--no-progress", action="store_true", help="no progress bars")
     cmp.set_defaults(func=_compare)
     ev = sub.add_parser("eval", help="evaluate the checkpoints of a run directory")

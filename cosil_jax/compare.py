@@ -63,10 +63,11 @@ def table_rows(records: Sequence[RunRecord], metric: str) -> list[dict]:
             f"final_{metric}_mean": float(final.mean()),
             f"final_{metric}_std": float(final.std()),
             f"final_{metric}_per_seed": " ".join(f"{x:.2f}" for x in final),
-            "final_return_mean": float(r.returns[:, -1].mean()),
-            "final_return_std": float(r.returns[:, -1].std()),
-            "wall_seconds": None if r.wall_seconds is None else round(r.wall_seconds, 1),
         })
+        if metric != "return":  # else the same column twice
+            rows[-1].update({"final_return_mean": float(r.returns[:, -1].mean()),
+                             "final_return_std": float(r.returns[:, -1].std())})
+        rows[-1]["wall_seconds"] = None if r.wall_seconds is None else round(r.wall_seconds, 1)
     return rows
 
 
@@ -79,17 +80,17 @@ def write_table(records: Sequence[RunRecord], out_dir: Path, metric: str) -> tup
         writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
         writer.writeheader()
         writer.writerows(rows)
-    lines = [
-        f"| algorithm | seeds | env steps | final eval {metric} (mean ± std) | per seed | final return (mean ± std) | wall |",
-        "| --- | --- | --- | --- | --- | --- | --- |",
-    ]
+    with_return = metric != "return"
+    header = ["algorithm", "seeds", "env steps", f"final eval {metric} (mean ± std)", "per seed"]
+    header += ["final return (mean ± std)"] * with_return + ["wall"]
+    lines = ["| " + " | ".join(header) + " |", "|" + " --- |" * len(header)]
     for row in rows:
-        wall = "-" if row["wall_seconds"] is None else f"{row['wall_seconds'] / 60:.1f} min"
-        lines.append(
-            f"| {row['algorithm']} | {row['seeds']} | {row['env_steps']} | "
-            f"{row[f'final_{metric}_mean']:.2f} ± {row[f'final_{metric}_std']:.2f} | {row[f'final_{metric}_per_seed']} | "
-            f"{row['final_return_mean']:.2f} ± {row['final_return_std']:.2f} | {wall} |"
-        )
+        cells = [row["algorithm"], row["seeds"], row["env_steps"],
+                 f"{row[f'final_{metric}_mean']:.2f} ± {row[f'final_{metric}_std']:.2f}", row[f"final_{metric}_per_seed"]]
+        if with_return:
+            cells.append(f"{row['final_return_mean']:.2f} ± {row['final_return_std']:.2f}")
+        cells.append("-" if row["wall_seconds"] is None else f"{row['wall_seconds'] / 60:.1f} min")
+        lines.append("| " + " | ".join(str(c) for c in cells) + " |")
     md_path = out_dir / "comparison.md"
     md_path.write_text("\n".join(lines) + "\n")
     return md_path, csv_path

@@ -1,14 +1,18 @@
 """The host side of a run: live progress, per-seed metrics.csv and checkpoints.
 
 The jitted train calls `progress` and `evaluation` through jax.debug.callback, once
-per seed under vmap, each with the run's key, which names the seed. Checkpoints are
-written by a background thread so that the callback (and training) never waits on
-disk; `close()` drains it, on every exit path.
+per seed under vmap, each with the run's key, which names the seed. After each
+evaluation a seed's params go to seed_<i>/checkpoints (step: env steps) and its whole
+TrainState to seed_<i>/resume (step: evaluation index; `cosil resume` continues from
+there). Both are written by a background thread so that the callback (and training)
+never waits on disk; `close()` drains it, on every exit path. metrics.csv rows carry
+wall_seconds, the run's elapsed time (summed over resumed segments).
 """
 import csv
 import math
 import queue
 import threading
+import time
 from pathlib import Path
 from typing import Sequence
 
@@ -16,7 +20,7 @@ import numpy as np
 from tqdm import tqdm
 
 from cosil_jax.checkpoint import CheckpointWriter
-from cosil_jax.train import Reporter
+from cosil_jax.train import Reporter, final_params
 
 
 class TrainingInterrupted(RuntimeError):
@@ -27,6 +31,11 @@ class TrainingDiverged(FloatingPointError):
     """A NaN or infinity appeared in the training metrics."""
 
 
+class CheckpointFailed(OSError):
+    """Writing a checkpoint failed (disk full, permissions): training stops rather than
+    going on without them."""
+
+
 def _seed_key(key) -> tuple:
     return tuple(np.asarray(key).ravel().tolist())
 
@@ -35,8 +44,13 @@ class RunReporter:
     """Records a run of len(keys) seeds under `out_dir`/seed_<i>/."""
 
     def __init__(self, out_dir: Path, keys: Sequence, seeds: Sequence[int], total_env_steps: int,
-                 progress_every: int, show_progress: bool = True):
+                 progress_every: int, show_progress: bool = True, resumed_at_steps: int = 0,
+                 wall_offset: float = 0.0):
+        """resumed_at_steps and wall_offset continue a resumed run: its env steps and
+        elapsed seconds so far; metrics.csv files are then appended to."""
         self.out_dir = Path(out_dir)
+        self._append = resumed_at_steps > 0
+        self.start_time = time.time() - wall_offset  # wall_seconds count from here
         self._index = {_seed_key(k): i for i, k in enumerate(keys)}
         self.seeds = list(seeds)
         self._steps = [0] * len(seeds)
@@ -45,9 +59,10 @@ class RunReporter:
         self.last_checkpoint = [None] * len(seeds)
         self.stop_requested = False
         self.error = None
-        self._bar = tqdm(total=total_env_steps, unit="step", disable=not show_progress, dynamic_ncols=True,
-                         desc="env steps")
+        self._bar = tqdm(total=total_env_steps, initial=resumed_at_steps, unit="step", disable=not show_progress,
+                         dynamic_ncols=True, desc="env steps")
         self._writers = [CheckpointWriter(self.seed_dir(i) / "checkpoints") for i in range(len(seeds))]
+        self._resume_writers = [CheckpointWriter(self.seed_dir(i) / "resume") for i in range(len(seeds))]
         self._queue: "queue.Queue" = queue.Queue()
         self._thread = threading.Thread(target=self._write_checkpoints, daemon=True)
         self._thread.start()
@@ -65,9 +80,12 @@ class RunReporter:
         self._steps[i] = int(env_steps)
         self._bar.update(min(self._steps) - self._bar.n)
 
-    def _evaluation(self, key, eval_index, record, params) -> None:
+    def _evaluation(self, key, eval_index, record, state) -> None:
+        if self.error is not None:  # the checkpoint thread failed
+            raise self.error
         i = self._index[_seed_key(key)]
         row = {name: float(np.asarray(value)) for name, value in record.items()}
+        row["wall_seconds"] = round(time.time() - self.start_time, 2)
         bad = [name for name, value in row.items() if not math.isfinite(value)]
         if bad:
             self.error = TrainingDiverged(
@@ -76,7 +94,7 @@ class RunReporter:
             )
             raise self.error
         self._write_row(i, row)
-        self._queue.put((i, int(row["env_steps"]), params))
+        self._queue.put((i, int(row["env_steps"]), int(eval_index), state))
         self._success[i] = row["eval/success"]
         self._steps[i] = int(row["env_steps"])
         self._bar.set_postfix(eval_success=f"{np.nanmean(self._success):.2f}", refresh=False)
@@ -89,9 +107,10 @@ class RunReporter:
     def _write_row(self, i: int, row: dict) -> None:
         if self._csv[i] is None:
             self.seed_dir(i).mkdir(parents=True, exist_ok=True)
-            handle = open(self.seed_dir(i) / "metrics.csv", "w", newline="")
+            handle = open(self.seed_dir(i) / "metrics.csv", "a" if self._append else "w", newline="")
             writer = csv.DictWriter(handle, fieldnames=list(row))
-            writer.writeheader()
+            if not self._append:
+                writer.writeheader()
             self._csv[i] = (handle, writer)
         handle, writer = self._csv[i]
         writer.writerow(row)
@@ -102,16 +121,22 @@ class RunReporter:
             item = self._queue.get()
             if item is None:
                 return
-            i, step, params = item
-            self._writers[i].save(step, params)
-            self.last_checkpoint[i] = step
+            i, step, eval_index, state = item
+            try:
+                self._writers[i].save(step, final_params(state.learner))
+                self.last_checkpoint[i] = step
+                self._resume_writers[i].save(eval_index, state)
+            except Exception as error:  # reported by the next evaluation callback, and by close()
+                self.error = CheckpointFailed(f"seed {self.seeds[i]}: saving the checkpoint of env step {step} "
+                                              f"in {self.seed_dir(i)} failed: {error}")
+                return
 
     def close(self) -> None:
         """Finishes pending checkpoints and closes files; safe to call more than once."""
         if self._thread.is_alive():
             self._queue.put(None)
             self._thread.join()
-        for writer in self._writers:
+        for writer in self._writers + self._resume_writers:
             writer.close()
         for entry in self._csv:
             if entry is not None:

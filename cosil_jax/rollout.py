@@ -64,9 +64,14 @@ def reset_where(env, done, state, key):
     return jax.vmap(lambda d, s, k: adapters.reset_if(env, d, s, k))(done, state, jax.random.split(key, done.shape[0]))
 
 
+def is_host_env(env) -> bool:
+    """Whether env's instances live in Python (cosil_jax/bridge.py), outside any saved state."""
+    return hasattr(env, "release")
+
+
 def release(env, state):
     """Gives a host env's instances back for reuse (evaluation episodes); pure envs have none."""
-    return jax.vmap(env.release)(state) if hasattr(env, "release") else state
+    return jax.vmap(env.release)(state) if is_host_env(env) else state
 
 
 def init_collector(env, networks: Networks, key, num_envs: int, capacity: int) -> Collector:
@@ -83,6 +88,15 @@ def init_collector(env, networks: Networks, key, num_envs: int, capacity: int) -
         env_steps=jnp.zeros((), jnp.int32),
         episodes=jnp.zeros((), jnp.int32),
     )
+
+
+def restart_envs(env, networks: Networks, c: Collector, key) -> Collector:
+    """New env instances for a resumed run of a host env, whose instances died with the
+    process: each env's running episode is dropped, and its buffer slot (never sampleable
+    while running) is rewritten from step 0 by the next episode."""
+    num_envs = c.slot.shape[0]
+    return c._replace(env_state=jax.vmap(env.reset)(jax.random.split(key, num_envs)),
+                      actor=initial_actor_state(networks, num_envs), t=jnp.zeros_like(c.t))
 
 
 def collect_step(env, networks: Networks, actor_params, c: Collector, key, random_actions: bool,

@@ -11,6 +11,13 @@
 `jax.vmap(train)(keys)` is a seed sweep in one compile. A `reporter` (host side, see
 cosil_jax/reporting.py) receives progress and evaluation records through
 jax.debug.callback; the pure API passes none and the returned arrays are the record.
+
+Resuming: the reporter also receives the whole TrainState after each evaluation.
+make_train(cfg, start_eval=k + 1) builds train(key, state) that continues from the state
+saved after evaluation k, with the same per-period keys, so for envs inside XLA the
+continued run equals the uninterrupted one bit for bit. A host env's instances
+(cosil_jax/bridge.py) cannot be saved: resuming restarts them, and each env's running
+episode is dropped (its buffer slot is rewritten by the next episode).
 """
 import math
 from typing import Callable, NamedTuple, Optional
@@ -42,7 +49,7 @@ class Reporter(NamedTuple):
     """Host callbacks. Both receive the run's key first, which names the seed under vmap."""
 
     progress: Callable  # (key, env_steps) every `progress_every` iterations
-    evaluation: Callable  # (key, eval_index, metrics dict, params) after each evaluation
+    evaluation: Callable  # (key, eval_index, metrics dict, TrainState) after each evaluation
     progress_every: int = 1
 
 
@@ -74,29 +81,31 @@ def final_params(learner: LearnerState) -> dict:
     return {"actor": learner.actor, "critic": learner.critic, "log_alpha": learner.log_alpha}
 
 
-def params_template(cfg: Config) -> dict:
-    """Params shaped as cfg's training saves them: the template to restore a checkpoint."""
-    env = env_from_config(cfg.env)
-    learner = make_learner(networks_for(cfg, env), cfg, env.max_episode_steps)
-    return final_params(learner.init(jax.random.PRNGKey(0)))
-
-
 def networks_for(cfg: Config, env) -> Networks:
     """The networks of cfg's algorithm (ADVISOR's adds the pi_IL head) for env."""
     return networks_for_env(cfg.network, env, il_head=get_algorithm(cfg.algo.name).il_head)
 
 
-def make_train(cfg: Config, reporter: Optional[Reporter] = None) -> Callable[[jax.Array], TrainOutput]:
+def _parts(cfg: Config):
+    """(env, networks, learner, run shape) of cfg."""
     env = env_from_config(cfg.env)
+    networks = networks_for(cfg, env)
+    return env, networks, make_learner(networks, cfg, env.max_episode_steps), run_shape(cfg, env.max_episode_steps)
+
+
+def make_train(cfg: Config, reporter: Optional[Reporter] = None, start_eval: int = 0) -> Callable[..., TrainOutput]:
+    """train(key) -> TrainOutput; with start_eval > 0, train(key, state) continues a run
+    from the TrainState it had after evaluation start_eval - 1, and the metrics cover
+    evaluations start_eval.. only."""
+    env, networks, learner, shape = _parts(cfg)
     algorithm = get_algorithm(cfg.algo.name)
     if algorithm.uses_expert and not getattr(env, "has_expert", True):
         raise ConfigError(f"algo.name: {cfg.algo.name} imitates the state expert, and {cfg.env.name} was built "
                           f"without one (env.kwargs {cfg.env.kwargs}); use sac or td3, or give it an expert")
-    networks = networks_for(cfg, env)
-    learner = make_learner(networks, cfg, env.max_episode_steps)
-    shape = run_shape(cfg, env.max_episode_steps)
     tc = cfg.train
     warmup_env_steps = shape.warmup_steps * tc.num_envs
+    if not 0 <= start_eval < shape.num_evals:
+        raise ConfigError(f"start_eval {start_eval} is outside this run's {shape.num_evals} evaluations")
 
     def progress(env_steps):
         """The fraction of the run's env steps (after the warm-up) taken so far."""
@@ -152,22 +161,48 @@ def make_train(cfg: Config, reporter: Optional[Reporter] = None) -> Callable[[ja
             **{f"train/{k}": jnp.mean(v) for k, v in metrics.items()},
         }
         if reporter is not None:
-            jax.debug.callback(reporter.evaluation, run_key, eval_index, record, final_params(state.learner))
+            jax.debug.callback(reporter.evaluation, run_key, eval_index, record, state)
         return state, record
 
-    def train(key: jax.Array) -> TrainOutput:
-        k_init, k_env, k_warm, k_train = jax.random.split(key, 4)
+    def init(key: jax.Array) -> TrainState:
+        k_init, k_env, k_warm, _ = jax.random.split(key, 4)
         learner_state = learner.init(k_init)
         collector = rollout.init_collector(env, networks, k_env, tc.num_envs, shape.capacity)
         collector = collect(learner_state.actor, collector, k_warm, shape.warmup_steps, True)
-        state = TrainState(learner_state, collector)
+        return TrainState(learner_state, collector)
+
+    def train(key: jax.Array, state: Optional[TrainState] = None) -> TrainOutput:
+        if (state is None) != (start_eval == 0):
+            raise ValueError("train(key) starts a run; train(key, state) continues one (make_train's start_eval > 0)")
+        k_train = jax.random.split(key, 4)[3]
+        if state is None:
+            state = init(key)
+        elif rollout.is_host_env(env):
+            restart_key = jax.random.fold_in(key, start_eval)
+            state = state._replace(collector=rollout.restart_envs(env, networks, state.collector, restart_key))
         state, metrics = lax.scan(
             lambda s, x: eval_period(key, s, x), state,
-            (jnp.arange(shape.num_evals), jax.random.split(k_train, shape.num_evals)),
+            (jnp.arange(start_eval, shape.num_evals), jax.random.split(k_train, shape.num_evals)[start_eval:]),
         )
         return TrainOutput(params=final_params(state.learner), metrics=metrics)
 
     return train
+
+
+def params_template(cfg: Config) -> dict:
+    """The shapes of the params cfg's training saves: the template to restore a checkpoint."""
+    return final_params(train_state_template(cfg).learner)
+
+
+def train_state_template(cfg: Config) -> TrainState:
+    """The shapes and dtypes of cfg's TrainState, computed abstractly (no env is stepped):
+    the template to restore a saved one."""
+    env, networks, learner, shape = _parts(cfg)
+    return jax.eval_shape(
+        lambda key: TrainState(learner.init(key),
+                               rollout.init_collector(env, networks, key, cfg.train.num_envs, shape.capacity)),
+        jax.random.PRNGKey(0),
+    )
 
 
 def make_evaluate(cfg: Config, num_episodes: int = 100) -> Callable[[dict, jax.Array], dict]:

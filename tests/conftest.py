@@ -41,3 +41,13 @@ def tiny_out(tiny_train):
 @pytest.fixture(scope="session")
 def car_flag():
     return cj.make_env("car_flag")
+
+
+@pytest.fixture(scope="session")
+def tiny_state(tiny_cfg):
+    """A TrainState of tiny_cfg's shapes (zeros), for host-side code that receives one."""
+    import numpy as np
+
+    from cosil_jax.train import train_state_template
+
+    return jax.tree.map(lambda x: np.zeros(x.shape, x.dtype), train_state_template(tiny_cfg))

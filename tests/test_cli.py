@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from cosil_jax import checkpoint, cli
-from cosil_jax.reporting import RunReporter, TrainingDiverged
+from cosil_jax.reporting import CheckpointFailed, RunReporter, TrainingDiverged
 from tests.conftest import TINY
 
 SETS = [f"--set={k}={v}" for k, v in TINY.items()]
@@ -55,16 +55,30 @@ def test_train_interrupt_then_eval(tmp_path, monkeypatch, capsys):
     assert checkpoint.latest_step(out / "seed_0" / "checkpoints") == 480
 
 
-def test_nan_metrics_stop_training_and_keep_the_last_checkpoint(tmp_path, tiny_out):
+def test_nan_metrics_stop_training_and_keep_the_last_checkpoint(tmp_path, tiny_state):
     key = jax.random.PRNGKey(0)
     reporter = RunReporter(tmp_path, [key], [0], total_env_steps=100, progress_every=1, show_progress=False)
     good = {"env_steps": 50, "eval/success": 0.5, "train/critic_loss": 1.0}
-    reporter._evaluation(key, 0, good, tiny_out.params)
+    reporter._evaluation(key, 0, good, tiny_state)
     with pytest.raises(TrainingDiverged, match=r"train/critic_loss became NaN or infinite at env step 100"):
-        reporter._evaluation(key, 1, dict(good, env_steps=100, **{"train/critic_loss": float("nan")}),
-                             tiny_out.params)
+        reporter._evaluation(key, 1, dict(good, env_steps=100, **{"train/critic_loss": float("nan")}), tiny_state)
     reporter.close()
     assert checkpoint.latest_step(tmp_path / "seed_0" / "checkpoints") == 50
+    assert len(_rows(tmp_path / "seed_0" / "metrics.csv")) == 1
+
+
+def test_a_failing_checkpoint_stops_training_with_its_cause(tmp_path, tiny_state, monkeypatch):
+    def disk_full(self, step, tree):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(checkpoint.CheckpointWriter, "save", disk_full)
+    key = jax.random.PRNGKey(0)
+    reporter = RunReporter(tmp_path, [key], [0], total_env_steps=100, progress_every=1, show_progress=False)
+    reporter._evaluation(key, 0, {"env_steps": 50, "eval/success": 0.5}, tiny_state)
+    reporter._thread.join(timeout=30)  # the writer stops at its first failure
+    with pytest.raises(CheckpointFailed, match="env step 50 .*No space left on device"):
+        reporter._evaluation(key, 1, {"env_steps": 100, "eval/success": 0.5}, tiny_state)
+    reporter.close()
     assert len(_rows(tmp_path / "seed_0" / "metrics.csv")) == 1
 
 

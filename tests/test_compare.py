@@ -68,6 +68,23 @@ def test_finished_algorithms_are_reused_only_for_the_same_config(comparison, cap
     assert (comparison / "bc" / "seed_0" / "metrics.csv").read_bytes() == before
 
 
+def test_an_unfinished_algorithm_is_resumed_not_retrained(comparison, tmp_path, capsys):
+    # A run that stopped before saving any training state cannot be continued: an error
+    # that says so, and its files stay. (Resuming itself is tested in test_resume.py.)
+    import shutil
+
+    out = tmp_path / "cmp"
+    shutil.copytree(comparison / "bc", out / "bc")
+    (out / "bc" / "summary.json").unlink()
+    before = (out / "bc" / "seed_1" / "metrics.csv").read_bytes()
+    code = cli.main(["compare", "car_flag", "--algos", "bc", "--seeds", "2", "--no-progress", "--out", str(out),
+                     *SETS, "--set=algo.p_bc=0.75"])
+    captured = capsys.readouterr()
+    assert code == 2 and "bc: continuing the unfinished run" in captured.out
+    assert "no training state that all seeds saved" in captured.err
+    assert (out / "bc" / "seed_1" / "metrics.csv").read_bytes() == before
+
+
 def test_missing_config_names_the_available_ones(tmp_path, capsys):
     assert cli.main(["compare", "bumps_1d", "--algos", "cosil,td3", "--out", str(tmp_path)]) == 2
     err = capsys.readouterr().err
@@ -91,3 +108,7 @@ def test_table_and_curves_from_hand_written_runs(tmp_path):
     assert rows[1]["final_success_mean"] == pytest.approx(0.4) and rows[1]["final_return_mean"] == pytest.approx(-0.6)
     compare.plot_curves(records, tmp_path / "c.png", "success")
     assert (tmp_path / "c.png").stat().st_size > 5_000
+    # A domain without a success flag reports its return once, not in two equal columns.
+    md, _ = compare.write_table(records, tmp_path, "return")
+    header, _, first = md.read_text().splitlines()[:3]
+    assert header.count("return") == 1 and first.startswith("| a | 2 | 200 | -0.25 ± 0.25 | -0.50 0.00 |")

@@ -1,0 +1,80 @@
+"""Where an unfinished run directory can continue from.
+
+After each evaluation every seed saves its whole TrainState (seed_<i>/resume, the last
+two evaluations). A killed run may have stopped with some seeds one evaluation ahead,
+and with params checkpoints or metrics rows written after the last state every seed
+saved. Resuming continues from that common evaluation k, and first removes what was
+written after it (metrics rows, params checkpoints and states of later evaluations):
+the resumed run writes them again, identically for envs inside XLA (cosil_jax/train.py).
+"""
+import csv
+import json
+import os
+from pathlib import Path
+from typing import Any, NamedTuple
+
+import jax
+import numpy as np
+
+from cosil_jax import checkpoint
+from cosil_jax.config import Config, ConfigError, load_config
+
+
+class ResumePoint(NamedTuple):
+    cfg: Config
+    seeds: list
+    start_eval: int  # the first evaluation period still to run (k + 1)
+    states: Any  # the TrainStates after evaluation k, stacked over seeds when there are several
+    env_steps: int  # env steps per seed at that point
+    wall_offset: float  # the run's elapsed seconds at that point
+
+
+def _read_rows(path: Path) -> tuple[list, list]:
+    with open(path, newline="") as handle:
+        reader = csv.DictReader(handle)
+        return list(reader.fieldnames or []), list(reader)
+
+
+def _keep_rows(path: Path, fieldnames: list, rows: list) -> None:
+    """Rewrites metrics.csv with `rows` only; the rename keeps the old file whole until then."""
+    tmp = path.with_suffix(".csv.tmp")
+    with open(tmp, "w", newline="") as handle:
+        writer = csv.DictWriter(handle, fieldnames=fieldnames)
+        writer.writeheader()
+        writer.writerows(rows)
+    os.replace(tmp, path)
+
+
+def prepare(run_dir: Path) -> ResumePoint:
+    """The point to continue run_dir from, after trimming what was written past it."""
+    from cosil_jax.train import train_state_template
+
+    run_dir = Path(run_dir)
+    if not (run_dir / "config.yaml").is_file() or not (run_dir / "run.json").is_file():
+        raise ConfigError(f"{run_dir} is not a run directory (no config.yaml and run.json)")
+    if (run_dir / "summary.json").is_file():
+        raise ConfigError(f"{run_dir} holds a finished run; there is nothing to resume")
+    cfg = load_config(run_dir / "config.yaml")
+    seeds = json.loads((run_dir / "run.json").read_text())["seeds"]
+    seed_dirs = [run_dir / f"seed_{seed}" for seed in seeds]
+    saved = [set(checkpoint.all_steps(d / "resume")) for d in seed_dirs]
+    common = set.intersection(*saved)
+    if not common:
+        raise ConfigError(f"{run_dir} has no training state that all seeds saved (one is saved after each "
+                          f"evaluation; saved evaluations per seed: {[sorted(s) for s in saved]}); train it anew")
+    k = max(common)
+    template = train_state_template(cfg)
+    states, walls = [], []
+    for seed_dir in seed_dirs:
+        fieldnames, rows = _read_rows(seed_dir / "metrics.csv")
+        if len(rows) <= k:
+            raise ConfigError(f"{seed_dir / 'metrics.csv'} has {len(rows)} rows, but its training state was "
+                              f"saved after evaluation {k}; the run directory is damaged")
+        env_steps = int(float(rows[k]["env_steps"]))
+        _keep_rows(seed_dir / "metrics.csv", fieldnames, rows[: k + 1])
+        checkpoint.delete_after(seed_dir / "checkpoints", env_steps)
+        checkpoint.delete_after(seed_dir / "resume", k)
+        states.append(checkpoint.restore(seed_dir / "resume", template, step=k))
+        walls.append(float(rows[k].get("wall_seconds") or 0.0))
+    stacked = states[0] if len(states) == 1 else jax.tree.map(lambda *x: np.stack(x), *states)
+    return ResumePoint(cfg, seeds, k + 1, stacked, env_steps, max(walls))

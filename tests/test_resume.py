@@ -1,0 +1,128 @@
+"""Resuming an unfinished run: from the TrainState saved after an evaluation, the rest of
+the run is the same, bit for bit, as if it had never stopped."""
+import csv
+import json
+
+import jax
+import numpy as np
+import pytest
+
+import cosil_jax as cj
+from cosil_jax import checkpoint, cli
+from cosil_jax.reporting import RunReporter
+from cosil_jax.train import Reporter, TrainState, train_state_template
+from tests.conftest import TINY
+
+THREE_EVALS = {**TINY, "train.total_env_steps": 480}
+
+
+def _assert_trees_equal(a, b):
+    assert jax.tree.structure(a) == jax.tree.structure(b)
+    for x, y in zip(jax.tree.leaves(a), jax.tree.leaves(b)):
+        np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
+
+
+def _recorder():
+    """A reporter that keeps the TrainState of every evaluation, by index."""
+    states = {}
+
+    def keep(key, index, record, state):
+        states[int(index)] = jax.tree.map(np.asarray, state)
+
+    return Reporter(progress=lambda key, steps: None, evaluation=keep), states
+
+
+def test_train_from_a_saved_state_equals_the_uninterrupted_run():
+    cfg = cj.load_config("configs/car_flag/cosil.yaml", THREE_EVALS)
+    recorder, states = _recorder()
+    key = jax.random.PRNGKey(5)
+    full = jax.device_get(jax.jit(cj.make_train(cfg, recorder))(key))
+    assert sorted(states) == [0, 1, 2]
+    saved = states[0]  # as a resumed process restores it: numpy arrays
+    resumed = jax.device_get(jax.jit(cj.make_train(cfg, start_eval=1))(key, saved))
+    _assert_trees_equal(resumed.params, full.params)
+    _assert_trees_equal(resumed.metrics, jax.tree.map(lambda x: x[1:], full.metrics))
+    # The template a restore uses has the saved state's exact shapes and dtypes.
+    template = train_state_template(cfg)
+    assert isinstance(template, TrainState)
+    assert [(x.shape, x.dtype) for x in jax.tree.leaves(template)] == \
+        [(x.shape, x.dtype) for x in jax.tree.leaves(saved)]
+    with pytest.raises(ValueError, match="continues one"):
+        cj.make_train(cfg, start_eval=1)(key)
+    with pytest.raises(cj.ConfigError, match="start_eval 3 is outside this run's 3 evaluations"):
+        cj.make_train(cfg, start_eval=3)
+
+
+def test_a_host_env_resumes_with_fresh_instances_and_the_buffer_kept():
+    # LunarLander's Box2D worlds cannot be saved: the resumed run restarts every env, so
+    # each running episode is dropped and its slot refilled from a fresh reset.
+    cfg = cj.load_config("configs/lunarlander_p/sac.yaml", dict(TINY, **{"env.kwargs": {"expert": "none"}}))
+    key = jax.random.PRNGKey(2)
+    recorder, states = _recorder()
+    full = jax.device_get(jax.jit(cj.make_train(cfg, recorder))(key))
+    saved = states[0]
+    recorder, resumed_states = _recorder()
+    resumed = jax.device_get(jax.jit(cj.make_train(cfg, recorder, start_eval=1))(key, saved))
+    np.testing.assert_array_equal(resumed.metrics["env_steps"], full.metrics["env_steps"][1:])
+    assert np.isfinite(resumed.metrics["train/critic_loss"]).all() and (resumed.metrics["eval/return"] != 0).all()
+    before, after = saved.collector.buffer, resumed_states[1].collector.buffer
+    finished = np.flatnonzero(before.length)
+    assert finished.size > 0
+    np.testing.assert_array_equal(after.length[finished], before.length[finished])
+    np.testing.assert_array_equal(after.obs[finished], before.obs[finished])
+    running = saved.collector.slot
+    assert not np.allclose(after.obs[running, 0], before.obs[running, 0])  # new episodes from a new reset
+
+
+def _rows(path):
+    with open(path) as handle:
+        return [{k: v for k, v in row.items() if k != "wall_seconds"} for row in csv.DictReader(handle)]
+
+
+def test_cli_resume_after_ctrl_c_equals_an_uninterrupted_run(tmp_path, monkeypatch, capsys):
+    sets = [f"--set={k}={v}" for k, v in THREE_EVALS.items()]
+    common = ["train", "configs/car_flag/cosil.yaml", "--seeds", "2", "--no-progress", *sets]
+    whole, cut = tmp_path / "whole", tmp_path / "cut"
+    assert cli.main([*common, "--out", str(whole)]) == 0
+    # A finished run keeps its params checkpoints but not the states kept for resuming.
+    assert not (whole / "seed_0" / "resume").exists()
+    assert checkpoint.latest_step(whole / "seed_1" / "checkpoints") == 320 + 480  # warm-up + three periods
+
+    # Ctrl-C in the second evaluation of whichever seed's callback runs first: that seed
+    # has written its second row, checkpoint and state, the other not. The resume must
+    # start after evaluation 0 and recompute what the first seed wrote after it.
+    original = RunReporter._evaluation
+
+    def ctrl_c_at_second_evaluation(self, key, eval_index, record, state):
+        if int(eval_index) == 1:
+            self.stop_requested = True
+        original(self, key, eval_index, record, state)
+
+    monkeypatch.setattr(RunReporter, "_evaluation", ctrl_c_at_second_evaluation)
+    assert cli.main([*common, "--out", str(cut)]) == 130
+    monkeypatch.undo()
+    assert "`cosil resume" in capsys.readouterr().err
+    rows = {seed: len(_rows(cut / f"seed_{seed}" / "metrics.csv")) for seed in (0, 1)}
+    ahead = max(rows, key=rows.get)
+    assert sorted(rows.values()) == [1, 2]
+    assert checkpoint.all_steps(cut / f"seed_{ahead}" / "resume") == [0, 1]
+    assert checkpoint.all_steps(cut / f"seed_{1 - ahead}" / "resume") == [0]
+
+    assert cli.main(["resume", str(cut), "--no-progress"]) == 0
+    assert "after evaluation 1 of 3" in capsys.readouterr().out
+    for seed in (0, 1):
+        assert _rows(cut / f"seed_{seed}" / "metrics.csv") == _rows(whole / f"seed_{seed}" / "metrics.csv")
+        assert checkpoint.all_steps(cut / f"seed_{seed}" / "checkpoints") == \
+            checkpoint.all_steps(whole / f"seed_{seed}" / "checkpoints")
+    summary = {k: v for k, v in json.loads((cut / "summary.json").read_text()).items() if k != "wall_seconds"}
+    assert summary == {k: v for k, v in json.loads((whole / "summary.json").read_text()).items()
+                       if k != "wall_seconds"}
+    with open(cut / "seed_0" / "metrics.csv") as handle:
+        walls = [float(row["wall_seconds"]) for row in csv.DictReader(handle)]
+    assert walls == sorted(walls) and walls[0] > 0
+
+    # Nothing left to resume: a clear error, and the finished run is untouched.
+    assert cli.main(["resume", str(cut)]) == 2
+    assert "holds a finished run" in capsys.readouterr().err
+    assert cli.main(["resume", str(tmp_path / "nothing")]) == 2
+    assert "is not a run directory" in capsys.readouterr().err
