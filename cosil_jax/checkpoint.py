@@ -70,5 +70,6 @@ def restore(directory: Path, template, step=None):
         raise FileNotFoundError(f"no checkpoint in {directory}")
     abstract = jax.tree.map(lambda x: jax.ShapeDtypeStruct(np.shape(x), x.dtype) if np.size(x) else None, template)
     restored = manager.restore(step, args=ocp.args.StandardRestore(abstract))
-    return jax.tree.map(lambda r, t: np.zeros(np.shape(t), t.dtype) if r is None else r, restored, template,
-                        is_leaf=lambda x: x is None)
+    # Zero-size leaves come back as None; an empty (None) node of the template stays None.
+    return jax.tree.map(lambda r, t: np.zeros(np.shape(t), t.dtype) if r is None and t is not None else r,
+                        restored, template, is_leaf=lambda x: x is None)

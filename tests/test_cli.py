@@ -27,6 +27,15 @@ def test_checkpoint_round_trip(tmp_path, tiny_out):
     restored = checkpoint.restore(tmp_path / "ck", tiny_out.params, step=10)
     for a, b in zip(jax.tree.leaves(restored), jax.tree.leaves(tiny_out.params)):
         np.testing.assert_array_equal(a, b)
+    # Trees as a TrainState has them: empty nodes, and zero-size arrays orbax cannot store.
+    tree = {"w": np.arange(3.0), "none": None, "empty": np.zeros((0, 4), np.int32)}
+    writer = checkpoint.CheckpointWriter(tmp_path / "odd")
+    writer.save(1, tree)
+    writer.close()
+    template = {"w": jax.ShapeDtypeStruct((3,), np.float64), "none": None, "empty": np.zeros((0, 4), np.int32)}
+    restored = checkpoint.restore(tmp_path / "odd", template)
+    assert restored["none"] is None and restored["empty"].shape == (0, 4) and restored["empty"].dtype == np.int32
+    np.testing.assert_array_equal(restored["w"], tree["w"])
 
 
 def test_train_interrupt_then_eval(tmp_path, monkeypatch, capsys):
