@@ -37,10 +37,6 @@ class Algorithm(NamedTuple):
     target_actor: bool = False  # keeps a Polyak copy of the actor (TD3's target policy)
 
 
-def _in_bc_phase(cfg: AlgoConfig, progress):
-    return progress < cfg.p_bc
-
-
 def _actor_critic(bonus, **kwargs):
     return lambda networks, cfg: make_actor_critic_loss(networks, cfg, bonus, **kwargs)
 
@@ -53,8 +49,8 @@ ALGORITHMS = {
                         critic=False),
     "bc2sac": Algorithm(_actor_critic(
         ENTROPY,
-        imitation_weight=lambda cfg, progress, d_il: jnp.asarray(_in_bc_phase(cfg, progress), jnp.float32),
-        alpha_frozen=_in_bc_phase,
+        # w = 1 also holds alpha still during BC (its loss is weighted by 1 - w).
+        imitation_weight=lambda cfg, progress, d_il: jnp.asarray(progress < cfg.p_bc, jnp.float32),
     )),
     "bc_sac": Algorithm(_actor_critic(ENTROPY, imitation_weight=lambda cfg, progress, d_il: cfg.w_bc)),
     "advisor": Algorithm(

@@ -15,6 +15,13 @@ The algorithms differ in two places only (cosil_jax/algorithms.py):
   L_RL = alpha c - min Q: 0 for SAC and COSIL, w_BC for BC+SAC, 1 during BC2SAC's BC
   phase, exp(-alpha_adv D(mu, pi_IL)) for ADVISOR.
 
+alpha is the multiplier of a constraint on c, and the actor pays alpha c only on the RL
+share 1 - w of each step, so alpha's loss is the (1 - w)-weighted mean of alpha (cbar - c):
+alpha answers for the steps where it acts. With a constant w this is the plain mean; in
+BC2SAC's BC phase (w = 1) alpha does not move; under ADVISOR's per-step w, the plain mean
+would count the imitated steps (w near 1, entropy driven to 0 by the imitation term and
+out of alpha's reach) and alpha would grow without bound (docs/RESULTS.md, Bumps-1D).
+
 One forward pass of each recurrent encoder serves every term: the actor's pass gives
 pi(h_t) for the actor loss and pi(h_{t+1}) for the target; the critic's pass gives
 Q(h_t, a_t) and, with its parameters held fixed, Q(h_t, a~_t) for the actor loss.
@@ -95,6 +102,7 @@ def previous_actions(action: jax.Array) -> jax.Array:
 
 
 def masked_mean(x: jax.Array, mask: jax.Array) -> jax.Array:
+    """The mean of x over the mask (0/1, or weights: a weighted mean)."""
     return jnp.sum(x * mask) / jnp.maximum(jnp.sum(mask), 1.0)
 
 
@@ -136,14 +144,12 @@ def no_imitation(cfg: AlgoConfig, progress, d_il):
 
 
 def make_actor_critic_loss(networks: Networks, cfg: AlgoConfig, bonus: Bonus,
-                           imitation_weight: Callable = no_imitation,
-                           alpha_frozen: Callable = lambda cfg, progress: False):
+                           imitation_weight: Callable = no_imitation):
     """Returns loss(trainable, targets, batch, key, progress) -> (total, metrics).
 
     imitation_weight(cfg, progress, d_il) gives w (a scalar or per step); d_il is
     D(mu, pi_IL) of the auxiliary imitation head when the networks have one, else None.
-    alpha_frozen(cfg, progress) stops alpha's gradient (BC2SAC's BC phase). `progress`
-    is the fraction of the run's env steps taken. The total is critic + actor + alpha
+    `progress` is the fraction of the run's env steps taken. The total is critic + actor + alpha
     (+ pi_IL) loss; stop-gradients route each term's gradient to its own parameters
     only, so one backward pass yields all of them.
     """
@@ -186,11 +192,10 @@ def make_actor_critic_loss(networks: Networks, cfg: AlgoConfig, bonus: Bonus,
             il_loss = masked_mean(d_il[:-1], mask)
             metrics["il_divergence"] = il_loss
             d_il = sg(d_il)
-        w = imitation_weight(cfg, progress, d_il)
+        w = jnp.broadcast_to(imitation_weight(cfg, progress, d_il), d.shape)
         rl_loss = sg(alpha) * c_pi - q_pi
         actor_loss = masked_mean((w * d + (1.0 - w) * rl_loss)[:-1], mask)
-        alpha_on = 1.0 - jnp.asarray(alpha_frozen(cfg, progress), jnp.float32)
-        alpha_loss = alpha_on * masked_mean(alpha * sg(c_bar - c_pi)[:-1], mask)
+        alpha_loss = masked_mean(alpha * sg(c_bar - c_pi)[:-1], mask * (1.0 - w[:-1]))
 
         metrics.update({
             "critic_loss": critic_loss,
@@ -200,7 +205,7 @@ def make_actor_critic_loss(networks: Networks, cfg: AlgoConfig, bonus: Bonus,
             "q": masked_mean(q[0], mask),
         })
         if imitation_weight is not no_imitation:
-            metrics["imitation_weight"] = masked_mean(jnp.broadcast_to(w, d.shape)[:-1], mask)
+            metrics["imitation_weight"] = masked_mean(w[:-1], mask)
         return critic_loss + actor_loss + alpha_loss + il_loss, metrics
 
     return loss

@@ -103,6 +103,11 @@ def test_advisor_weights_each_step_by_the_imitation_head():
     assert metrics["actor_loss"] == pytest.approx(float(np.mean(w * d + (1 - w) * sac_steps)), rel=1e-5)
     assert metrics["il_divergence"] == pytest.approx(float(np.mean(d_il)), rel=1e-5)
     assert metrics["imitation_weight"] == pytest.approx(float(np.mean(w)), rel=1e-5)
+    # alpha answers for the RL share of each step: the (1 - w)-weighted mean of its terms.
+    _, _, sac_alpha_steps = cont._hand("sac", cont._batch(), KEY, per_step=True)
+    want_alpha = float(np.sum((1 - w) * sac_alpha_steps) / np.sum(1 - w))
+    assert float(grads.log_alpha) == pytest.approx(want_alpha, rel=1e-5)
+    assert want_alpha != pytest.approx(float(np.mean(sac_alpha_steps)), rel=1e-3)  # the weighting matters here
     # pi_IL learns from the imitation loss alone (w is a stop-gradient):
     # d/dw_il mean (mu - tanh(w_il o))^2 = mean -2 (mu - tanh) (1 - tanh^2) o.
     o, mu = _obs_mu()
