@@ -70,6 +70,12 @@ def restore(directory: Path, template, step=None):
         raise FileNotFoundError(f"no checkpoint in {directory}")
     abstract = jax.tree.map(lambda x: jax.ShapeDtypeStruct(np.shape(x), x.dtype) if np.size(x) else None, template)
     restored = manager.restore(step, args=ocp.args.StandardRestore(abstract))
+    saved_shapes = [np.shape(x) for x in jax.tree.leaves(restored)]
+    wanted = [np.shape(x) for x in jax.tree.leaves(abstract)]
+    if saved_shapes != wanted:  # orbax would hand them back as saved
+        bad = next((a, b) for a, b in zip(saved_shapes, wanted) if a != b)
+        raise ValueError(f"the checkpoint at step {step} in {directory} does not fit this config: an array of shape "
+                         f"{bad[0]} where {bad[1]} is expected (was the config or the code changed?)")
     # Zero-size leaves come back as None; an empty (None) node of the template stays None.
     return jax.tree.map(lambda r, t: np.zeros(np.shape(t), t.dtype) if r is None and t is not None else r,
                         restored, template, is_leaf=lambda x: x is None)

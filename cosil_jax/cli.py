@@ -64,7 +64,7 @@ def _resume_run(run_dir: Path, show_progress: bool):
 
     point = resume.prepare(run_dir)
     shape = run_shape(point.cfg, cj.envs.env_spec(point.cfg.env.name).max_episode_steps)
-    print(f"resuming {run_dir} after evaluation {point.start_eval} of {shape.num_evals} "
+    print(f"resuming {run_dir}: {point.start_eval} of {shape.num_evals} evaluations done "
           f"({point.env_steps} env steps per seed)")
     if point.start_eval == shape.num_evals:  # stopped after its last evaluation, before the summary
         return 0, _finish(run_dir, point.seeds, point.wall_offset)
@@ -81,7 +81,7 @@ def _sweep(cfg, seeds, out: Path, show_progress: bool, start_eval: int = 0, stat
     import jax.numpy as jnp
 
     import cosil_jax as cj
-    from cosil_jax.reporting import RunReporter, TrainingInterrupted
+    from cosil_jax.reporting import RunReporter, TrainingDiverged, TrainingInterrupted
     from cosil_jax.train import run_shape
 
     shape = run_shape(cfg, cj.envs.env_spec(cfg.env.name).max_episode_steps)
@@ -107,6 +107,8 @@ def _sweep(cfg, seeds, out: Path, show_progress: bool, start_eval: int = 0, stat
     except BaseException as error:
         reporter.close()
         if reporter.error is not None:
+            if isinstance(reporter.error, TrainingDiverged):  # so that it is not resumed into the same NaN
+                (out / "diverged.txt").write_text(f"{reporter.error}\n")
             print(f"error: {reporter.error}", file=sys.stderr)
             return 1, None
         if reporter.stop_requested or isinstance(error, (TrainingInterrupted, KeyboardInterrupt)):

@@ -102,7 +102,8 @@ def previous_actions(action: jax.Array) -> jax.Array:
 
 
 def masked_mean(x: jax.Array, mask: jax.Array) -> jax.Array:
-    """The mean of x over the mask (0/1, or weights: a weighted mean)."""
+    """The mean of x over the mask (0/1, or weights: a weighted mean). The divisor is at
+    least 1, so a total weight below 1 scales the mean down, to 0 at zero weight."""
     return jnp.sum(x * mask) / jnp.maximum(jnp.sum(mask), 1.0)
 
 

@@ -19,7 +19,7 @@ from typing import Sequence
 import numpy as np
 from tqdm import tqdm
 
-from cosil_jax.checkpoint import CheckpointWriter
+from cosil_jax.checkpoint import CheckpointWriter, latest_step
 from cosil_jax.train import Reporter, final_params
 
 
@@ -53,11 +53,12 @@ class RunReporter:
         self.start_time = time.time() - wall_offset  # wall_seconds count from here
         self._index = {_seed_key(k): i for i, k in enumerate(keys)}
         self.seeds = list(seeds)
-        self._steps = [0] * len(seeds)
+        self._steps = [resumed_at_steps] * len(seeds)
         self._success = [math.nan] * len(seeds)
         self._csv = [None] * len(seeds)
-        self.last_checkpoint = [None] * len(seeds)
+        self.last_checkpoint = [latest_step(self.seed_dir(i) / "checkpoints") for i in range(len(seeds))]
         self.stop_requested = False
+        self.closed = False
         self.error = None
         self._bar = tqdm(total=total_env_steps, initial=resumed_at_steps, unit="step", disable=not show_progress,
                          dynamic_ncols=True, desc="env steps")
@@ -74,7 +75,7 @@ class RunReporter:
     # -- callbacks (run on XLA's callback thread) --------------------------------------
 
     def _progress(self, key, env_steps) -> None:
-        if self.stop_requested:
+        if self.stop_requested or self.closed:
             raise TrainingInterrupted("training interrupted")
         i = self._index[_seed_key(key)]
         self._steps[i] = int(env_steps)
@@ -83,6 +84,8 @@ class RunReporter:
     def _evaluation(self, key, eval_index, record, state) -> None:
         if self.error is not None:  # the checkpoint thread failed
             raise self.error
+        if self.closed:  # a second Ctrl-C left training running: write nothing more
+            raise TrainingInterrupted("training interrupted")
         i = self._index[_seed_key(key)]
         row = {name: float(np.asarray(value)) for name, value in record.items()}
         row["wall_seconds"] = round(time.time() - self.start_time, 2)
@@ -107,7 +110,15 @@ class RunReporter:
     def _write_row(self, i: int, row: dict) -> None:
         if self._csv[i] is None:
             self.seed_dir(i).mkdir(parents=True, exist_ok=True)
-            handle = open(self.seed_dir(i) / "metrics.csv", "a" if self._append else "w", newline="")
+            path = self.seed_dir(i) / "metrics.csv"
+            if self._append:
+                with open(path, newline="") as existing:
+                    header = next(csv.reader(existing), [])
+                if header != list(row):
+                    self.error = ValueError(f"{path} has the columns {header}, and the resumed run records "
+                                            f"{list(row)}; it cannot be continued by this version")
+                    raise self.error
+            handle = open(path, "a" if self._append else "w", newline="")
             writer = csv.DictWriter(handle, fieldnames=list(row))
             if not self._append:
                 writer.writeheader()
@@ -133,6 +144,7 @@ class RunReporter:
 
     def close(self) -> None:
         """Finishes pending checkpoints and closes files; safe to call more than once."""
+        self.closed = True
         if self._thread.is_alive():
             self._queue.put(None)
             self._thread.join()

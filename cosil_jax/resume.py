@@ -51,9 +51,12 @@ def prepare(run_dir: Path) -> ResumePoint:
 
     run_dir = Path(run_dir)
     if not (run_dir / "config.yaml").is_file() or not (run_dir / "run.json").is_file():
-        raise ConfigError(f"{run_dir} is not a run directory (no config.yaml and run.json)")
+        raise ConfigError(f"{run_dir} is not a run directory (it lacks config.yaml or run.json)")
     if (run_dir / "summary.json").is_file():
         raise ConfigError(f"{run_dir} holds a finished run; there is nothing to resume")
+    if (run_dir / "diverged.txt").is_file():
+        raise ConfigError(f"{run_dir} stopped because training diverged ({(run_dir / 'diverged.txt').read_text().strip()}); "
+                          "resuming would repeat it: change the config and train anew")
     cfg = load_config(run_dir / "config.yaml")
     seeds = json.loads((run_dir / "run.json").read_text())["seeds"]
     seed_dirs = [run_dir / f"seed_{seed}" for seed in seeds]
@@ -61,20 +64,24 @@ def prepare(run_dir: Path) -> ResumePoint:
     common = set.intersection(*saved)
     if not common:
         raise ConfigError(f"{run_dir} has no training state that all seeds saved (one is saved after each "
-                          f"evaluation; saved evaluations per seed: {[sorted(s) for s in saved]}); train it anew")
+                          f"evaluation; saved evaluations per seed: {[sorted(s) for s in saved]}); remove "
+                          f"{run_dir} to train it anew")
     k = max(common)
     template = train_state_template(cfg)
-    states, walls = [], []
+    # Everything is read and checked before anything is trimmed: a failed resume changes nothing.
+    states, tables = [], []
     for seed_dir in seed_dirs:
         fieldnames, rows = _read_rows(seed_dir / "metrics.csv")
         if len(rows) <= k:
             raise ConfigError(f"{seed_dir / 'metrics.csv'} has {len(rows)} rows, but its training state was "
-                              f"saved after evaluation {k}; the run directory is damaged")
-        env_steps = int(float(rows[k]["env_steps"]))
-        _keep_rows(seed_dir / "metrics.csv", fieldnames, rows[: k + 1])
-        checkpoint.delete_after(seed_dir / "checkpoints", env_steps)
-        checkpoint.delete_after(seed_dir / "resume", k)
+                              f"saved after evaluation {k + 1}; the run directory is damaged")
         states.append(checkpoint.restore(seed_dir / "resume", template, step=k))
-        walls.append(float(rows[k].get("wall_seconds") or 0.0))
+        tables.append((fieldnames, rows[: k + 1]))
+    for seed_dir, (fieldnames, rows) in zip(seed_dirs, tables):
+        _keep_rows(seed_dir / "metrics.csv", fieldnames, rows)
+        checkpoint.delete_after(seed_dir / "checkpoints", int(float(rows[k]["env_steps"])))
+        checkpoint.delete_after(seed_dir / "resume", k)
     stacked = states[0] if len(states) == 1 else jax.tree.map(lambda *x: np.stack(x), *states)
-    return ResumePoint(cfg, seeds, k + 1, stacked, env_steps, max(walls))
+    env_steps = int(float(tables[0][1][k]["env_steps"]))
+    wall = max(float(rows[k].get("wall_seconds") or 0.0) for _, rows in tables)
+    return ResumePoint(cfg, seeds, k + 1, stacked, env_steps, wall)

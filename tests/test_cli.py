@@ -36,6 +36,9 @@ def test_checkpoint_round_trip(tmp_path, tiny_out):
     restored = checkpoint.restore(tmp_path / "odd", template)
     assert restored["none"] is None and restored["empty"].shape == (0, 4) and restored["empty"].dtype == np.int32
     np.testing.assert_array_equal(restored["w"], tree["w"])
+    # A checkpoint of other shapes (another config) is refused, not handed back as saved.
+    with pytest.raises(ValueError, match=r"does not fit this config: an array of shape \(3,\) where \(4,\)"):
+        checkpoint.restore(tmp_path / "odd", dict(template, w=jax.ShapeDtypeStruct((4,), np.float64)))
 
 
 def test_train_interrupt_then_eval(tmp_path, monkeypatch, capsys):
@@ -74,6 +77,29 @@ def test_nan_metrics_stop_training_and_keep_the_last_checkpoint(tmp_path, tiny_s
     reporter.close()
     assert checkpoint.latest_step(tmp_path / "seed_0" / "checkpoints") == 50
     assert len(_rows(tmp_path / "seed_0" / "metrics.csv")) == 1
+
+
+def test_a_resumed_run_refuses_a_metrics_file_with_other_columns(tmp_path, tiny_state):
+    (tmp_path / "seed_0").mkdir()
+    (tmp_path / "seed_0" / "metrics.csv").write_text("env_steps,eval/success\n50,0.5\n")
+    key = jax.random.PRNGKey(0)
+    reporter = RunReporter(tmp_path, [key], [0], total_env_steps=100, progress_every=1, show_progress=False,
+                           resumed_at_steps=50)
+    with pytest.raises(ValueError, match="has the columns"):
+        reporter._evaluation(key, 1, {"env_steps": 100, "eval/success": 0.5, "train/q": 1.0}, tiny_state)
+    reporter.close()
+    assert reporter.error is not None
+    assert (tmp_path / "seed_0" / "metrics.csv").read_text() == "env_steps,eval/success\n50,0.5\n"
+
+
+def test_a_diverged_run_is_not_resumed(tmp_path, capsys):
+    import shutil
+
+    shutil.copy("configs/car_flag/cosil.yaml", tmp_path / "config.yaml")
+    (tmp_path / "run.json").write_text(json.dumps({"seeds": [0]}))
+    (tmp_path / "diverged.txt").write_text("seed 0: train/critic_loss became NaN or infinite at env step 100\n")
+    assert cli.main(["resume", str(tmp_path)]) == 2
+    assert "training diverged (seed 0: train/critic_loss became NaN" in capsys.readouterr().err
 
 
 def test_a_failing_checkpoint_stops_training_with_its_cause(tmp_path, tiny_state, monkeypatch):

@@ -68,7 +68,7 @@ def test_finished_algorithms_are_reused_only_for_the_same_config(comparison, cap
     assert (comparison / "bc" / "seed_0" / "metrics.csv").read_bytes() == before
 
 
-def test_an_unfinished_algorithm_is_resumed_not_retrained(comparison, tmp_path, capsys):
+def test_an_unfinished_algorithm_without_a_saved_state_is_an_error_not_retrained(comparison, tmp_path, capsys):
     # A run that stopped before saving any training state cannot be continued: an error
     # that says so, and its files stay. (Resuming itself is tested in test_resume.py.)
     import shutil

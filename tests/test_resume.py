@@ -109,7 +109,7 @@ def test_cli_resume_after_ctrl_c_equals_an_uninterrupted_run(tmp_path, monkeypat
     assert checkpoint.all_steps(cut / f"seed_{1 - ahead}" / "resume") == [0]
 
     assert cli.main(["resume", str(cut), "--no-progress"]) == 0
-    assert "after evaluation 1 of 3" in capsys.readouterr().out
+    assert "1 of 3 evaluations done" in capsys.readouterr().out
     for seed in (0, 1):
         assert _rows(cut / f"seed_{seed}" / "metrics.csv") == _rows(whole / f"seed_{seed}" / "metrics.csv")
         assert checkpoint.all_steps(cut / f"seed_{seed}" / "checkpoints") == \
