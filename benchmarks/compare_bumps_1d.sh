@@ -2,7 +2,8 @@
 # The Bumps-1D comparison of docs/RESULTS.md: every off-policy algorithm with its config,
 # 4 seeds each as one vmapped sweep, 4 envs, 0.25 updates per env step, float32.
 # Usage: bash benchmarks/compare_bumps_1d.sh ENV_STEPS OUT_DIR
-# Algorithms already finished in OUT_DIR are reused, so an interrupted comparison resumes.
+# Algorithms finished in OUT_DIR are reused and an unfinished one is resumed, so running
+# the same command again continues a comparison that was stopped.
 set -euo pipefail
 steps=${1:-10000}
 out=${2:-runs/compare_bumps_1d}
