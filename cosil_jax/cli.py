@@ -129,16 +129,14 @@ def _sweep(cfg, seeds, out: Path, show_progress: bool, start_eval: int = 0, stat
 def _finish(out: Path, seeds, wall: float) -> dict:
     """Writes summary.json of a completed run from its metrics.csv files, and drops the
     training states kept for resuming (the params checkpoints stay)."""
-    import csv
     import shutil
 
-    final = []
-    for seed in seeds:
-        with open(out / f"seed_{seed}" / "metrics.csv") as handle:
-            final.append(list(csv.DictReader(handle))[-1])
+    from cosil_jax.compare import read_run
+
+    record = read_run(out)
     summary = {"seeds": list(seeds), "wall_seconds": wall,
-               "final_eval_success": [float(row["eval/success"]) for row in final],
-               "final_eval_return": [float(row["eval/return"]) for row in final]}
+               "final_eval_success": record.success[:, -1].tolist(),
+               "final_eval_return": record.returns[:, -1].tolist()}
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
     for seed in seeds:
         shutil.rmtree(out / f"seed_{seed}" / "resume", ignore_errors=True)
