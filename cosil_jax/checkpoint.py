@@ -13,11 +13,19 @@ import orbax.checkpoint as ocp
 
 # Orbax logs every save at INFO; the CLI's progress bar is the user's record.
 logging.getLogger("absl").setLevel(logging.WARNING)
+# ...and warns each time a directory is opened read-only, which is how every checkpoint
+# is read here (a run of 4 seeds printed 24 such lines before resuming).
+logging.getLogger("absl").addFilter(
+    lambda record: not str(record.msg).startswith("Given directory is read only")
+)
 
 
 def _manager(directory: Path, read_only: bool = False) -> ocp.CheckpointManager:
+    # A reader keeps and saves nothing; saying so avoids orbax's warnings that it overrode
+    # max_to_keep and save_interval_steps for a read-only manager.
     options = ocp.CheckpointManagerOptions(
-        max_to_keep=2, enable_async_checkpointing=False, read_only=read_only, create=not read_only
+        max_to_keep=None if read_only else 2, save_interval_steps=0 if read_only else 1,
+        enable_async_checkpointing=False, read_only=read_only, create=not read_only,
     )
     return ocp.CheckpointManager(Path(directory).absolute(), options=options)
 
