@@ -93,6 +93,12 @@ def _parts(cfg: Config):
     return env, networks, make_learner(networks, cfg, env.max_episode_steps), run_shape(cfg, env.max_episode_steps)
 
 
+def _initial_state(cfg: Config, parts, k_init: jax.Array, k_env: jax.Array) -> TrainState:
+    """Fresh learner and collector (empty buffer, envs reset), before the warm-up."""
+    env, networks, learner, shape = parts
+    return TrainState(learner.init(k_init), rollout.init_collector(env, networks, k_env, cfg.train.num_envs, shape.capacity))
+
+
 def make_train(cfg: Config, reporter: Optional[Reporter] = None, start_eval: int = 0) -> Callable[..., TrainOutput]:
     """train(key) -> TrainOutput; with start_eval > 0, train(key, state) continues a run
     from the TrainState it had after evaluation start_eval - 1, and the metrics cover
@@ -166,10 +172,9 @@ def make_train(cfg: Config, reporter: Optional[Reporter] = None, start_eval: int
 
     def init(key: jax.Array) -> TrainState:
         k_init, k_env, k_warm, _ = jax.random.split(key, 4)
-        learner_state = learner.init(k_init)
-        collector = rollout.init_collector(env, networks, k_env, tc.num_envs, shape.capacity)
-        collector = collect(learner_state.actor, collector, k_warm, shape.warmup_steps, True)
-        return TrainState(learner_state, collector)
+        state = _initial_state(cfg, (env, networks, learner, shape), k_init, k_env)
+        collector = collect(state.learner.actor, state.collector, k_warm, shape.warmup_steps, True)
+        return state._replace(collector=collector)
 
     def train(key: jax.Array, state: Optional[TrainState] = None) -> TrainOutput:
         if (state is None) != (start_eval == 0):
@@ -197,12 +202,8 @@ def params_template(cfg: Config) -> dict:
 def train_state_template(cfg: Config) -> TrainState:
     """The shapes and dtypes of cfg's TrainState, computed abstractly (no env is stepped):
     the template to restore a saved one."""
-    env, networks, learner, shape = _parts(cfg)
-    return jax.eval_shape(
-        lambda key: TrainState(learner.init(key),
-                               rollout.init_collector(env, networks, key, cfg.train.num_envs, shape.capacity)),
-        jax.random.PRNGKey(0),
-    )
+    parts = _parts(cfg)
+    return jax.eval_shape(lambda key: _initial_state(cfg, parts, key, key), jax.random.PRNGKey(0))
 
 
 def make_evaluate(cfg: Config, num_episodes: int = 100) -> Callable[[dict, jax.Array], dict]:
