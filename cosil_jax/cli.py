@@ -193,15 +193,27 @@ def _train_expert(args) -> int:
     if not cfg.env.observe_state or cfg.network.rnn != "none":
         raise cj.ConfigError("a state expert observes the full state without memory: set env.observe_state: true "
                              f"and network.rnn: none (got {cfg.env.observe_state} and {cfg.network.rnn!r})")
-    out = _new_run_dir(Path(args.out))
+    out = Path(args.out)
     run_dir = out / "run"
-    run_dir.mkdir()
-    code, _ = _start_run(cfg, 1, run_dir, str(args.config), show_progress=not args.no_progress)
+    status = _run_status(run_dir, cfg, 1)
+    if status == "finished":
+        raise cj.ConfigError(f"{out} already holds a finished expert run; choose another --out (nothing was overwritten)")
+    if status == "unfinished":  # the same command again continues an interrupted training
+        print(f"continuing the unfinished expert training in {run_dir}")
+        code, _ = _resume_run(run_dir, show_progress=not args.no_progress)
+    else:
+        _new_run_dir(out)
+        run_dir.mkdir()
+        code, _ = _start_run(cfg, 1, run_dir, str(args.config), show_progress=not args.no_progress)
     directory = run_dir / f"seed_{cfg.seed}" / "checkpoints"
     step = checkpoint.latest_step(directory)
     if code != 0 and (code != 130 or step is None):
         return code
-    # Ctrl-C keeps what was learned: the last evaluation's checkpoint becomes the expert.
+    # Ctrl-C keeps what was learned: the last evaluation's checkpoint becomes the expert,
+    # and the run keeps its resume states, so that the same command can continue it.
+    if code == 130:
+        print(f"the expert is the policy at {step} env steps; the same command continues the training",
+              file=sys.stderr)
     params = checkpoint.restore(directory, params_template(cfg))
     expert_dir = save_expert(out / "expert", cfg, params["actor"], step)
     result = make_evaluate(cfg, args.episodes)(params, jax.random.PRNGKey(args.eval_seed))

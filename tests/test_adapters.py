@@ -7,6 +7,7 @@ import pytest
 
 import cosil_jax as cj
 from cosil_jax.networks import make_networks
+from cosil_jax.reporting import RunReporter
 from cosil_jax.state_expert import load_expert, save_expert
 from envs_py.lunar_lander import POSITION_FIELDS, VELOCITY_FIELDS
 from tests.conftest import TINY
@@ -115,7 +116,7 @@ def test_an_imitating_algorithm_needs_an_expert():
         cj.make_train(cfg)
 
 
-def test_train_expert_saves_a_loadable_markovian_expert(tmp_path, capsys):
+def test_train_expert_saves_a_loadable_markovian_expert(tmp_path, capsys, monkeypatch):
     import json
 
     from cosil_jax import cli
@@ -124,10 +125,31 @@ def test_train_expert_saves_a_loadable_markovian_expert(tmp_path, capsys):
     assert cli.main(["train-expert", "configs/lunarlander_p/sac.yaml", "--out", str(tmp_path / "bad"), *sets]) == 2
     assert "network.rnn: none" in capsys.readouterr().err
     out = tmp_path / "expert_run"
-    assert cli.main(["train-expert", "configs/lunarlander_expert.yaml", "--out", str(out), "--episodes", "4",
-                     "--no-progress", *sets]) == 0
+    command = ["train-expert", "configs/lunarlander_expert.yaml", "--out", str(out), "--episodes", "4",
+               "--no-progress", *sets]
+    # Ctrl-C at the first of two evaluations (480 env steps: 320 of warm-up, then 160):
+    # that policy is saved as the expert, and the run stays resumable.
+    original = RunReporter._evaluation
+
+    def ctrl_c_at_first_evaluation(self, key, eval_index, record, state):
+        self.stop_requested = True
+        original(self, key, eval_index, record, state)
+
+    monkeypatch.setattr(RunReporter, "_evaluation", ctrl_c_at_first_evaluation)
+    assert cli.main(command) == 0
+    monkeypatch.undo()
+    assert "the same command continues" in capsys.readouterr().err
     report = json.loads((out / "expert.json").read_text())
-    assert report["env_steps"] == 640 and report["episodes"] == 4 and np.isfinite(report["mean_return"])
+    assert report["env_steps"] == 480 and report["interrupted"]
+    # The same command finishes the training and rewrites the expert from its end.
+    assert cli.main(command) == 0
+    assert "continuing the unfinished expert training" in capsys.readouterr().out
+    report = json.loads((out / "expert.json").read_text())
+    assert report["env_steps"] == 640 and not report["interrupted"]
+    assert report["episodes"] == 4 and np.isfinite(report["mean_return"])
+    assert not (out / "run" / "seed_0" / "resume").exists()
+    assert cli.main(command) == 2
+    assert "already holds a finished expert run" in capsys.readouterr().err
     mu = load_expert(out / "expert", 8, 2)
     action = np.asarray(jax.jit(mu)(jnp.zeros(8)))
     assert action.shape == (2,) and (np.abs(action) <= 1).all()
