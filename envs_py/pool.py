@@ -93,16 +93,11 @@ class EnvPool:
         self.timeout = timeout
         self._next_id = 0
         self._free: list[int] = []
+        self._make_env = make_env
         self._local = _Instances(make_env) if self.num_workers == 0 else None
+        # Workers start at the first command, not here: an env built only for its shapes
+        # (a template to restore a checkpoint) never spawns processes.
         self._workers = []
-        if self.num_workers:
-            context = mp.get_context("spawn")  # fork would copy JAX's threads and locks
-            for _ in range(self.num_workers):
-                parent, child = context.Pipe()
-                process = context.Process(target=_worker, args=(child, make_env, os.getpid()), daemon=True)
-                process.start()
-                child.close()
-                self._workers.append((process, parent))
         self._finalizer = weakref.finalize(self, EnvPool._shutdown, self._workers)  # also runs at exit
         # Calls from different parts of one jitted program (training and evaluation envs)
         # are not ordered against each other; one at a time keeps every pipe in step.
@@ -155,9 +150,22 @@ class EnvPool:
                 self._broken = error
                 raise
 
+    def _start_workers(self) -> None:
+        if not self._finalizer.alive:
+            raise EnvError("the environment pool was closed")
+        context = mp.get_context("spawn")  # fork would copy JAX's threads and locks
+        for _ in range(self.num_workers):
+            parent, child = context.Pipe()
+            process = context.Process(target=_worker, args=(child, self._make_env, os.getpid()), daemon=True)
+            process.start()
+            child.close()
+            self._workers.append((process, parent))
+
     def _call_unlocked(self, command, ids, args_for):
         if self._local is not None:
             return self._unpack(range(len(ids)), self._local_call(command, ids, args_for(slice(None))))
+        if not self._workers:
+            self._start_workers()
         shares = {}
         for k, i in enumerate(ids):
             shares.setdefault(i % self.num_workers, []).append(k)

@@ -127,6 +127,7 @@ def test_an_env_that_raises_stops_training_with_its_message(workers):
 
 def test_workers_step_like_the_local_pool_and_are_cleaned_up():
     local, pooled = EnvPool(make_gym_env), EnvPool(make_gym_env, num_workers=2)
+    assert pooled._workers == []  # started by the first command, not by building the pool
     ids = local.allocate(4)
     assert (ids == pooled.allocate(4)).all()
     seeds = [3, 4, 5, 6]
@@ -146,6 +147,10 @@ def test_workers_step_like_the_local_pool_and_are_cleaned_up():
     pooled.close()
     local.close()
     assert not any(p.is_alive() for p in processes)
+    unused = EnvPool(make_gym_env, num_workers=2)
+    unused.close()
+    with pytest.raises(EnvError, match="was closed"):  # a closed pool does not start new workers
+        unused.reset(ids, seeds)
 
 
 def test_released_instances_are_reused():
