@@ -239,7 +239,7 @@ def _run_status(run_dir: Path, cfg, num_seeds: int) -> str:
     stored = cj.load_config(run_dir / "config.yaml").to_dict()
     seeds = json.loads((run_dir / "run.json").read_text())["seeds"]
     if stored != cfg.to_dict() or seeds != [cfg.seed + i for i in range(num_seeds)]:
-        raise cj.ConfigError(f"{run_dir} holds a run of another config or other seeds than this comparison "
+        raise cj.ConfigError(f"{run_dir} holds a run of another config or other seeds than this command "
                              "asks for; choose another --out (nothing was overwritten)")
     return "finished" if (run_dir / "summary.json").is_file() else "unfinished"
 
