@@ -9,7 +9,7 @@ set -euo pipefail
 domain=${1:?usage: bash benchmarks/compare.sh DOMAIN ENV_STEPS OUT_DIR}
 case "$domain" in
     bumps_1d) algos=cosil,sac,bc,advisor,bc2sac,bc_sac,dagger; eval_every=2500 ;;
-    car_flag) algos=cosil,sac,bc,dagger,bc2sac,bc_sac,advisor; eval_every=1500 ;;
+    car_flag) algos=cosil,sac,bc,dagger,bc2sac,bc_sac,advisor,td3; eval_every=1500 ;;
     *) echo "compare.sh: unknown domain '$domain' (choose bumps_1d or car_flag)" >&2; exit 2 ;;
 esac
 steps=${2:?usage: bash benchmarks/compare.sh DOMAIN ENV_STEPS OUT_DIR}
