@@ -200,11 +200,9 @@ def _train_expert(args) -> int:
         raise cj.ConfigError(f"{out} already holds a finished expert run; choose another --out (nothing was overwritten)")
     if status == "unfinished":  # the same command again continues an interrupted training
         print(f"continuing the unfinished expert training in {run_dir}")
-        code, _ = _resume_run(run_dir, show_progress=not args.no_progress)
     else:
-        _new_run_dir(out)
-        run_dir.mkdir()
-        code, _ = _start_run(cfg, 1, run_dir, str(args.config), show_progress=not args.no_progress)
+        _new_run_dir(out)  # out holds the expert beside the run: nothing else may be there
+    code = _continue_or_start(run_dir, status, cfg, 1, str(args.config), show_progress=not args.no_progress)
     directory = run_dir / f"seed_{cfg.seed}" / "checkpoints"
     step = checkpoint.latest_step(directory)
     if code != 0 and (code != 130 or step is None):
@@ -244,6 +242,15 @@ def _run_status(run_dir: Path, cfg, num_seeds: int) -> str:
     return "finished" if (run_dir / "summary.json").is_file() else "unfinished"
 
 
+def _continue_or_start(run_dir: Path, status: str, cfg, num_seeds: int, config_source: str,
+                       show_progress: bool) -> int:
+    """Continues the unfinished run in run_dir (status 'unfinished') or starts cfg there
+    (status 'new', from _run_status). Returns the exit code."""
+    if status == "unfinished":
+        return _resume_run(run_dir, show_progress)[0]
+    return _start_run(cfg, num_seeds, _new_run_dir(run_dir), config_source, show_progress)[0]
+
+
 def _compare(args) -> int:
     import cosil_jax as cj
     from cosil_jax import compare
@@ -270,13 +277,10 @@ def _compare(args) -> int:
         if status == "finished":
             print(f"{algo}: reusing the finished run in {run_dir}")
             continue
-        if status == "unfinished":
-            print(f"{algo}: continuing the unfinished run in {run_dir}")
-            code, _ = _resume_run(run_dir, show_progress=not args.no_progress)
-        else:
-            print(f"{algo}: training {args.seeds} seeds into {run_dir}")
-            code, _ = _start_run(cfg, args.seeds, _new_run_dir(run_dir), str(config_dir / f"{algo}.yaml"),
-                                 show_progress=not args.no_progress)
+        print(f"{algo}: continuing the unfinished run in {run_dir}" if status == "unfinished"
+              else f"{algo}: training {args.seeds} seeds into {run_dir}")
+        code = _continue_or_start(run_dir, status, cfg, args.seeds, str(config_dir / f"{algo}.yaml"),
+                                  show_progress=not args.no_progress)
         if code != 0:
             return code
     metric = compare.metric_for(configs[algos[0]].env.name)
