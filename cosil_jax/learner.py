@@ -21,7 +21,7 @@ from cosil_jax.networks import Networks
 class LearnerState(NamedTuple):
     actor: dict
     critic: dict
-    target_actor: dict
+    target_actor: dict  # TD3's Polyak copy of the actor; {} for the others, which never read it
     target_critic: dict
     log_alpha: jax.Array
     actor_opt: optax.OptState
@@ -63,7 +63,7 @@ def make_learner(networks: Networks, cfg: Config, max_episode_steps: int) -> Lea
         return LearnerState(
             actor=params["actor"],
             critic=params["critic"],
-            target_actor=params["actor"],
+            target_actor=params["actor"] if algorithm.target_actor else {},
             target_critic=params["critic"],
             log_alpha=log_alpha,
             actor_opt=actor_tx.init(params["actor"]),
@@ -84,7 +84,7 @@ def make_learner(networks: Networks, cfg: Config, max_episode_steps: int) -> Lea
             critic = optax.apply_updates(state.critic, critic_step)
             target_critic = optax.incremental_update(critic, state.target_critic, algo.tau)
         log_alpha, alpha_opt = state.log_alpha, state.alpha_opt
-        if algo.autotune_alpha:
+        if algo.autotune_alpha and algorithm.critic:  # BC and DAgger have no alpha term
             alpha_step, alpha_opt = alpha_tx.update(grads.log_alpha, state.alpha_opt)
             log_alpha = optax.apply_updates(state.log_alpha, alpha_step)
         target_actor = state.target_actor
