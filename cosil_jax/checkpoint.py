@@ -77,7 +77,15 @@ def restore(directory: Path, template, step=None):
     if step is None:
         raise FileNotFoundError(f"no checkpoint in {directory}")
     abstract = jax.tree.map(lambda x: jax.ShapeDtypeStruct(np.shape(x), x.dtype) if np.size(x) else None, template)
-    restored = manager.restore(step, args=ocp.args.StandardRestore(abstract))
+    try:
+        restored = manager.restore(step, args=ocp.args.StandardRestore(abstract))
+    except ValueError as error:
+        if "structures do not match" not in str(error):
+            raise
+        # orbax lists every differing subtree with its metadata; the first path says enough.
+        where = next((line.rstrip(":") for line in str(error).splitlines()[1:] if line and not line[0].isspace()), "?")
+        raise ValueError(f"the checkpoint at step {step} in {directory} holds another tree than this code expects "
+                         f"(it differs at {where}; was it saved by another version of cosil-jax?)") from None
     saved_shapes = [np.shape(x) for x in jax.tree.leaves(restored)]
     wanted = [np.shape(x) for x in jax.tree.leaves(abstract)]
     if saved_shapes != wanted:  # orbax would hand them back as saved

@@ -39,6 +39,13 @@ def test_checkpoint_round_trip(tmp_path, tiny_out):
     # A checkpoint of other shapes (another config) is refused, not handed back as saved.
     with pytest.raises(ValueError, match=r"does not fit this config: an array of shape \(3,\) where \(4,\)"):
         checkpoint.restore(tmp_path / "odd", dict(template, w=jax.ShapeDtypeStruct((4,), np.float64)))
+    # A tree of another layout (a resume state saved by other code) is refused with the
+    # path where it differs, not with orbax's dump of every differing subtree.
+    writer = checkpoint.CheckpointWriter(tmp_path / "layout")
+    writer.save(1, {"w": np.arange(3.0), "dropped": {"a": np.arange(2.0)}})
+    writer.close()
+    with pytest.raises(ValueError, match=r"differs at dropped\.a; was it saved by another version"):
+        checkpoint.restore(tmp_path / "layout", {"w": jax.ShapeDtypeStruct((3,), np.float64), "dropped": {}})
 
 
 def test_train_interrupt_then_eval(tmp_path, monkeypatch, capsys):
