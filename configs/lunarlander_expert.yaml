@@ -1,7 +1,9 @@
 # The LunarLander state expert (SPEC 5): Markovian SAC (an MLP on the full 8-dim state,
 # no memory) trained by `cosil train-expert configs/lunarlander_expert.yaml`. The
 # reference trained one for 500k steps with Stable-Baselines3. The env carries no
-# expert while the expert is trained (expert: none).
+# expert while the expert is trained (expert: none). One update per env step on 8
+# episodes: 0.25 updates on 32 episodes (the same data per env step) hovered above the
+# pad at 84.9 (docs/RESULTS.md).
 env:
   name: lunarlander_p
   kwargs: {expert: none}
@@ -22,11 +24,11 @@ algo:
   autotune_alpha: true
   target_entropy: null  # -|A|
 train:
-  total_env_steps: 200000
+  total_env_steps: 300000
   num_envs: 8
   steps_per_iteration: 1
-  updates_per_step: 0.25
-  batch_size: 32
+  updates_per_step: 1.0
+  batch_size: 8
   buffer_size: 1000000
   random_init_episodes: 8
   eval_every: 10000

@@ -155,9 +155,9 @@ def test_train_expert_saves_a_loadable_markovian_expert(tmp_path, capsys, monkey
     assert action.shape == (2,) and (np.abs(action) <= 1).all()
 
 
-def test_the_packaged_lunarlander_expert_lands_better_than_chance():
-    # The shipped expert (docs/RESULTS.md: mean return 84.9 over 100 episodes) acting on
-    # the full state through the bridge, against uniformly random actions (about -200).
+def test_the_packaged_lunarlander_expert_beats_chance_and_the_first_expert():
+    # The shipped expert (docs/RESULTS.md: mean return 122.3 over 100 episodes) acting on
+    # the full state through the bridge, against uniformly random actions (about -270).
     env = cj.make_env("lunarlander_p")
 
     def episode_returns(key, use_expert):
@@ -174,5 +174,6 @@ def test_the_packaged_lunarlander_expert_lands_better_than_chance():
 
     expert = float(jnp.mean(jax.jit(lambda k: episode_returns(k, True))(jax.random.PRNGKey(0))))
     random = float(jnp.mean(jax.jit(lambda k: episode_returns(k, False))(jax.random.PRNGKey(0))))
-    assert expert > 0 > random and expert - random > 150, (expert, random)
+    # 117 here; the first expert (84.9 over 100 episodes), which hovered, scores 88.6 here.
+    assert expert > 100 and random < -150, (expert, random)
     env.base.close()

@@ -33,11 +33,11 @@ algo:
   target_noise_clip: 0.5
   policy_delay: 2
 train:
-  total_env_steps: 200000
+  total_env_steps: 300000
   num_envs: 8
   steps_per_iteration: 1
-  updates_per_step: 0.25
-  batch_size: 32
+  updates_per_step: 1.0
+  batch_size: 8
   buffer_size: 1000000
   random_init_episodes: 8
   eval_every: 10000
