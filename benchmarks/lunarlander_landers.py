@@ -12,19 +12,19 @@ Usage: python benchmarks/lunarlander_landers.py [EXPERT_DIR] [--episodes N]
 import argparse
 from pathlib import Path
 
-import gymnasium as gym
 import jax
 import numpy as np
 from gymnasium.envs.box2d.lunar_lander import heuristic
 
 from cosil_jax.state_expert import load_expert, packaged_expert_dir
+from envs_py.gym_factories import lunar_lander
 
 
 def run_episodes(policy, limit: int, episodes: int) -> dict:
     returns, lengths, heights, landed, crashed = [], [], [], 0, 0
+    env = lunar_lander(limit)
     for episode in range(episodes):
-        env = gym.make("LunarLander-v3", continuous=True, max_episode_steps=limit)
-        obs, _ = env.reset(seed=1000 + episode)
+        obs, _ = env.reset(seed=1000 + episode)  # reseeds: the episode does not depend on the ones before
         total = 0.0
         for t in range(limit):
             obs, reward, terminated, truncated, _ = env.step(policy(obs, env))
@@ -38,7 +38,7 @@ def run_episodes(policy, limit: int, episodes: int) -> dict:
         returns.append(total)
         lengths.append(t + 1)
         heights.append(obs[1])
-        env.close()
+    env.close()
     return {"return": float(np.mean(returns)), "landed": landed, "crashed": crashed,
             "median_length": float(np.median(lengths)), "final_y": float(np.mean(heights))}
 

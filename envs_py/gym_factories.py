@@ -6,7 +6,8 @@ the factory's module to unpickle it, loads gymnasium alone and not JAX.
 LUNAR_LANDER_STEPS = 160  # SPEC 5
 
 
-def lunar_lander():
+def lunar_lander(max_episode_steps: int = LUNAR_LANDER_STEPS):
+    """Gymnasium's continuous LunarLander; other step limits serve benchmarks/lunarlander_landers.py."""
     import gymnasium as gym
 
-    return gym.make("LunarLander-v3", continuous=True, max_episode_steps=LUNAR_LANDER_STEPS)
+    return gym.make("LunarLander-v3", continuous=True, max_episode_steps=max_episode_steps)
