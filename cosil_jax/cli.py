@@ -49,9 +49,15 @@ def _start_run(cfg, num_seeds: int, out: Path, config_source: str, show_progress
     """Trains cfg over num_seeds seeds as one vmapped run recorded in `out` (empty).
 
     Returns (exit code, summary dict or None)."""
+    import cosil_jax as cj
+
     seeds = [cfg.seed + i for i in range(num_seeds)]
+    record = {"seeds": seeds, "config_source": config_source}
+    digest = cj.envs.saved_expert_digest(cfg.env)
+    if digest is not None:  # checked when the run is resumed (cosil_jax/resume.py)
+        record["expert_sha256"] = digest
     (out / "config.yaml").write_text(yaml.safe_dump(cfg.to_dict(), sort_keys=False))
-    (out / "run.json").write_text(json.dumps({"seeds": seeds, "config_source": config_source}, indent=2))
+    (out / "run.json").write_text(json.dumps(record, indent=2))
     return _sweep(cfg, seeds, out, show_progress)
 
 
@@ -186,7 +192,7 @@ def _train_expert(args) -> int:
 
     import cosil_jax as cj
     from cosil_jax import checkpoint
-    from cosil_jax.state_expert import save_expert
+    from cosil_jax.state_expert import expert_digest, save_expert
     from cosil_jax.train import make_evaluate, params_template
 
     cfg = cj.load_config(args.config, _overrides(args))
@@ -216,7 +222,8 @@ def _train_expert(args) -> int:
     expert_dir = save_expert(out / "expert", cfg, params["actor"], step)
     result = make_evaluate(cfg, args.episodes)(params, jax.random.PRNGKey(args.eval_seed))
     report = {"env_steps": step, "episodes": args.episodes, "mean_return": result["return"],
-              "success": result["success"], "config_source": str(args.config), "interrupted": code == 130}
+              "success": result["success"], "config_source": str(args.config), "interrupted": code == 130,
+              "sha256": expert_digest(expert_dir)}  # what the runs that load it record in run.json
     (out / "expert.json").write_text(json.dumps(report, indent=2))
     print(f"expert saved in {expert_dir}: mean return {result['return']:.1f} over {args.episodes} episodes "
           f"on the full state")
@@ -224,10 +231,11 @@ def _train_expert(args) -> int:
 
 
 def _run_status(run_dir: Path, cfg, num_seeds: int) -> str:
-    """'new' (empty or absent), 'finished' or 'unfinished' for a run of exactly this config
-    and these seeds; an error for a run directory that holds anything else, which is
-    never overwritten."""
+    """'new' (empty or absent), 'finished' or 'unfinished' for a run of exactly this config,
+    these seeds and the same saved expert; an error for a run directory that holds
+    anything else, which is never overwritten."""
     import cosil_jax as cj
+    from cosil_jax import resume
 
     if not run_dir.exists() or not any(run_dir.iterdir()):
         return "new"
@@ -239,6 +247,7 @@ def _run_status(run_dir: Path, cfg, num_seeds: int) -> str:
     if stored != cfg.to_dict() or seeds != [cfg.seed + i for i in range(num_seeds)]:
         raise cj.ConfigError(f"{run_dir} holds a run of another config or other seeds than this command "
                              "asks for; choose another --out (nothing was overwritten)")
+    resume.check_expert(run_dir, cfg)  # a finished run with another expert is not reused either
     return "finished" if (run_dir / "summary.json").is_file() else "unfinished"
 
 

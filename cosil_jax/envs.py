@@ -8,7 +8,7 @@ with `register_env(name, factory)` (cosil_jax/adapters.py builds such envs).
 """
 import importlib
 import inspect
-from typing import Any, Callable, Union
+from typing import Any, Callable, Optional, Union
 
 _REGISTRY: dict[str, Union[str, Callable]] = {
     "car_flag": "envs_mjx.car_flag:CarFlag",
@@ -51,6 +51,19 @@ def env_spec(name: str):
     if name not in _SPECS:
         _SPECS[name] = entry()
     return _SPECS[name]
+
+
+def saved_expert_digest(env_cfg) -> Optional[str]:
+    """The digest (cosil_jax/state_expert.py) of the saved state expert that the env of a
+    config's env section loads; None for envs whose expert is code or absent.
+
+    Found without building the env: a domain with a saved expert names its directory
+    through a static `saved_expert_dir(**env options)`."""
+    from cosil_jax.state_expert import expert_digest
+
+    locate = getattr(_entry(env_cfg.name), "saved_expert_dir", None)
+    directory = locate(**env_cfg.kwargs) if locate is not None else None
+    return expert_digest(directory) if directory is not None else None
 
 
 def env_options(name: str) -> list[str]:

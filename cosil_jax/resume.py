@@ -45,6 +45,21 @@ def _keep_rows(path: Path, fieldnames: list, rows: list) -> None:
     os.replace(tmp, path)
 
 
+def check_expert(run_dir: Path, cfg: Config) -> None:
+    """Refuses a run whose run.json records another saved state expert than the one cfg's
+    env loads now: continuing it would train one run with two experts."""
+    from cosil_jax.envs import saved_expert_digest
+
+    recorded = json.loads((Path(run_dir) / "run.json").read_text()).get("expert_sha256")
+    if recorded is None:  # envs whose expert is code, and runs written before the digest was kept
+        return
+    current = saved_expert_digest(cfg.env)
+    if current != recorded:
+        raise ConfigError(f"{run_dir} was trained with another state expert (sha256 {recorded[:12]} in run.json; "
+                          f"env {cfg.env.name!r} now loads {current and current[:12]}); continuing it would mix "
+                          "two experts: choose another --out, or restore that expert (nothing was changed)")
+
+
 def prepare(run_dir: Path) -> ResumePoint:
     """The point to continue run_dir from, after trimming what was written past it."""
     from cosil_jax.train import train_state_template
@@ -58,6 +73,7 @@ def prepare(run_dir: Path) -> ResumePoint:
         raise ConfigError(f"{run_dir} stopped because training diverged ({(run_dir / 'diverged.txt').read_text().strip()}); "
                           "resuming would repeat it: change the config and train anew")
     cfg = load_config(run_dir / "config.yaml")
+    check_expert(run_dir, cfg)
     seeds = json.loads((run_dir / "run.json").read_text())["seeds"]
     seed_dirs = [run_dir / f"seed_{seed}" for seed in seeds]
     saved = [set(checkpoint.all_steps(d / "resume")) for d in seed_dirs]

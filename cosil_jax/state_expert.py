@@ -5,6 +5,7 @@ An expert directory holds the training config (config.yaml) and an orbax checkpo
 the actor (checkpoints/<step>/). Experts that ship with the package live under
 cosil_jax/experts/<name>/ and are found with importlib.resources.
 """
+import hashlib
 from importlib import resources
 from pathlib import Path
 from typing import Callable
@@ -19,6 +20,20 @@ from cosil_jax.exploration import policy_mode
 
 def packaged_expert_dir(name: str) -> Path:
     return Path(str(resources.files("cosil_jax") / "experts" / name))
+
+
+def expert_digest(directory: Path) -> str:
+    """sha256 over the expert's config and checkpoint files (relative names and bytes).
+
+    A run records it, so that a run resumed after the expert was replaced is refused
+    instead of finishing with two experts."""
+    directory = Path(directory)
+    files = [directory / "config.yaml", *sorted(p for p in (directory / "checkpoints").rglob("*") if p.is_file())]
+    digest = hashlib.sha256()
+    for path in files:
+        digest.update(path.relative_to(directory).as_posix().encode() + b"\0")
+        digest.update(path.read_bytes())
+    return digest.hexdigest()
 
 
 def save_expert(directory: Path, cfg, actor_params, step: int) -> Path:

@@ -8,6 +8,9 @@ trained on the full state (`cosil train-expert configs/lunarlander_expert.yaml`)
 ships with the package; its action is computed in JAX from the privileged state. There
 is no success flag: report the return.
 """
+from pathlib import Path
+from typing import Optional
+
 import jax.numpy as jnp
 
 from cosil_jax.adapters import PartiallyObserved
@@ -47,18 +50,28 @@ class _LunarLander(PartiallyObserved):
 
     def __init__(self, expert: str = "packaged", num_workers: int = 0):
         _require_box2d()
-        from cosil_jax.state_expert import load_expert, packaged_expert_dir
+        from cosil_jax.state_expert import load_expert
 
         self.has_expert = expert != "none"
-        if expert == "none":
+        directory = self.saved_expert_dir(expert)
+        if directory is None:
             mu = lambda s: jnp.zeros(ACTION_SIZE)  # noqa: E731  (never read: has_expert is checked)
         else:
-            directory = packaged_expert_dir("lunarlander") if expert == "packaged" else expert
             mu = load_expert(directory, STATE_SIZE, ACTION_SIZE)
         base = HostEnv(make_gym_env, STATE_SIZE, ACTION_SIZE, MAX_EPISODE_STEPS,
                        num_workers=num_workers)
         fields = jnp.asarray(self.fields)
         super().__init__(base, observe=lambda s: s[..., fields], expert=mu, max_episode_steps=MAX_EPISODE_STEPS)
+
+
+    @staticmethod
+    def saved_expert_dir(expert: str = "packaged", **_) -> Optional[Path]:
+        """The directory of the saved expert these env options load (None: no expert)."""
+        from cosil_jax.state_expert import packaged_expert_dir
+
+        if expert == "none":
+            return None
+        return packaged_expert_dir("lunarlander") if expert == "packaged" else Path(expert)
 
 
 class LunarLanderP(_LunarLander):

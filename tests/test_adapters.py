@@ -150,6 +150,10 @@ def test_train_expert_saves_a_loadable_markovian_expert(tmp_path, capsys, monkey
     assert not (out / "run" / "seed_0" / "resume").exists()
     assert cli.main(command) == 2
     assert "already holds a finished expert run" in capsys.readouterr().err
+    # Runs of an env that loads this expert record the digest the report names.
+    loading = cj.load_config("configs/lunarlander_p/cosil.yaml", {"env.kwargs": {"expert": str(out / "expert")}})
+    assert cj.envs.saved_expert_digest(loading.env) == report["sha256"]
+    assert report["sha256"] != cj.envs.saved_expert_digest(cj.load_config("configs/lunarlander_p/cosil.yaml").env)
     mu = load_expert(out / "expert", 8, 2)
     action = np.asarray(jax.jit(mu)(jnp.zeros(8)))
     assert action.shape == (2,) and (np.abs(action) <= 1).all()

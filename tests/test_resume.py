@@ -2,10 +2,12 @@
 the run is the same, bit for bit, as if it had never stopped."""
 import csv
 import json
+from pathlib import Path
 
 import jax
 import numpy as np
 import pytest
+import yaml
 
 import cosil_jax as cj
 from cosil_jax import checkpoint, cli
@@ -126,3 +128,55 @@ def test_cli_resume_after_ctrl_c_equals_an_uninterrupted_run(tmp_path, monkeypat
     assert "holds a finished run" in capsys.readouterr().err
     assert cli.main(["resume", str(tmp_path / "nothing")]) == 2
     assert "is not a run directory" in capsys.readouterr().err
+
+
+def _expert_copy(tmp_path, name):
+    import shutil
+
+    from cosil_jax.state_expert import packaged_expert_dir
+
+    return Path(shutil.copytree(packaged_expert_dir("lunarlander"), tmp_path / name))
+
+
+def test_the_expert_digest_follows_the_saved_weights_and_config_not_their_place(tmp_path):
+    from cosil_jax.state_expert import expert_digest, packaged_expert_dir
+
+    packaged = expert_digest(packaged_expert_dir("lunarlander"))
+    copy = _expert_copy(tmp_path, "copy")
+    (copy / "expert.json").write_text("{}")  # the evaluation report is not part of the expert
+    assert expert_digest(copy) == packaged
+    weights = max((p for p in (copy / "checkpoints").rglob("*") if p.is_file()), key=lambda p: p.stat().st_size)
+    data = bytearray(weights.read_bytes())
+    data[len(data) // 2] ^= 1
+    weights.write_bytes(bytes(data))
+    assert expert_digest(copy) != packaged
+    other_config = _expert_copy(tmp_path, "config")
+    (other_config / "config.yaml").write_text((other_config / "config.yaml").read_text() + "\n# edited\n")
+    assert expert_digest(other_config) != packaged
+
+
+def test_a_run_of_another_saved_expert_is_neither_resumed_nor_reused(tmp_path, capsys):
+    """Replacing the packaged expert mid-run must not silently train the rest with the
+    new one (it happened by hand once, docs/RESULTS.md)."""
+    pytest.importorskip("Box2D")
+    cfg = cj.load_config("configs/lunarlander_p/cosil.yaml")
+    run_dir = tmp_path / "cosil"
+    run_dir.mkdir()
+    (run_dir / "config.yaml").write_text(yaml.safe_dump(cfg.to_dict(), sort_keys=False))
+    (run_dir / "seed_0").mkdir()
+    (run_dir / "seed_0" / "metrics.csv").write_text("env_steps,eval/return\n2800,28.0\n")
+    written = {p: p.read_bytes() for p in run_dir.rglob("*") if p.is_file()}
+
+    (run_dir / "run.json").write_text(json.dumps({"seeds": [0], "expert_sha256": "0" * 64}))
+    written[run_dir / "run.json"] = (run_dir / "run.json").read_bytes()
+    assert cli.main(["resume", str(run_dir)]) == 2
+    assert "was trained with another state expert (sha256 000000000000 in run.json" in capsys.readouterr().err
+    with pytest.raises(cj.ConfigError, match="another state expert"):
+        cli._run_status(run_dir, cfg, 1)  # what compare and train-expert ask before reusing a run
+    assert {p: p.read_bytes() for p in run_dir.rglob("*") if p.is_file()} == written
+
+    # The expert it was trained with, or a run written before digests were kept: accepted.
+    current = cj.envs.saved_expert_digest(cfg.env)
+    for record in ({"seeds": [0], "expert_sha256": current}, {"seeds": [0]}):
+        (run_dir / "run.json").write_text(json.dumps(record))
+        assert cli._run_status(run_dir, cfg, 1) == "unfinished"
