@@ -56,7 +56,7 @@ def check_expert(run_dir: Path, cfg: Config) -> None:
     current = saved_expert_digest(cfg.env)
     if current != recorded:
         raise ConfigError(f"{run_dir} was trained with another state expert (sha256 {recorded[:12]} in run.json; "
-                          f"env {cfg.env.name!r} now loads {current and current[:12]}); continuing it would mix "
+                          f"env {cfg.env.name!r} now loads {current[:12] if current else 'none'}); continuing it would mix "
                           "two experts: choose another --out, or restore that expert (nothing was changed)")
 
 
