@@ -8,6 +8,7 @@ trained on the full state (`cosil train-expert configs/lunarlander_expert.yaml`)
 ships with the package; its action is computed in JAX from the privileged state. There
 is no success flag: report the return.
 """
+import functools
 from pathlib import Path
 from typing import Optional
 
@@ -19,6 +20,7 @@ from cosil_jax.bridge import HostEnv
 from envs_py.gym_factories import LUNAR_LANDER_STEPS as MAX_EPISODE_STEPS
 from envs_py.gym_factories import lunar_lander as make_gym_env
 STATE_SIZE, ACTION_SIZE = 8, 2
+GYMNASIUM_STEPS = 1000  # LunarLander-v3's own limit
 POSITION_FIELDS = (0, 1, 4, 6, 7)
 VELOCITY_FIELDS = (2, 3, 5, 6, 7)
 
@@ -36,7 +38,8 @@ def _require_box2d():
 class _LunarLander(PartiallyObserved):
     """Args:
       expert: "packaged" (the shipped SAC expert), "none" (no expert: for training one
-        with `cosil train-expert`), or the path of an expert directory.
+        with `cosil train-expert`), or the path of an expert directory; None: the
+        domain's default_expert.
       num_workers: worker processes stepping the Box2D instances (0: this process).
     """
 
@@ -48,27 +51,31 @@ class _LunarLander(PartiallyObserved):
     max_episode_steps = MAX_EPISODE_STEPS
     reports_success = False
 
-    def __init__(self, expert: str = "packaged", num_workers: int = 0):
+    default_expert = "packaged"
+
+    def __init__(self, expert: Optional[str] = None, num_workers: int = 0):
         _require_box2d()
         from cosil_jax.state_expert import load_expert
 
-        self.has_expert = expert != "none"
         directory = self.saved_expert_dir(expert)
+        self.has_expert = directory is not None
         if directory is None:
             mu = lambda s: jnp.zeros(ACTION_SIZE)  # noqa: E731  (never read: has_expert is checked)
         else:
             mu = load_expert(directory, STATE_SIZE, ACTION_SIZE)
-        base = HostEnv(make_gym_env, STATE_SIZE, ACTION_SIZE, MAX_EPISODE_STEPS,
+        steps = self.max_episode_steps
+        base = HostEnv(functools.partial(make_gym_env, max_episode_steps=steps), STATE_SIZE, ACTION_SIZE, steps,
                        num_workers=num_workers)
         fields = jnp.asarray(self.fields)
-        super().__init__(base, observe=lambda s: s[..., fields], expert=mu, max_episode_steps=MAX_EPISODE_STEPS)
+        super().__init__(base, observe=lambda s: s[..., fields], expert=mu, max_episode_steps=steps)
 
 
-    @staticmethod
-    def saved_expert_dir(expert: str = "packaged", **_) -> Optional[Path]:
+    @classmethod
+    def saved_expert_dir(cls, expert: Optional[str] = None, **_) -> Optional[Path]:
         """The directory of the saved expert these env options load (None: no expert)."""
         from cosil_jax.state_expert import packaged_expert_dir
 
+        expert = cls.default_expert if expert is None else expert
         if expert == "none":
             return None
         return packaged_expert_dir("lunarlander") if expert == "packaged" else Path(expert)
@@ -80,3 +87,14 @@ class LunarLanderP(_LunarLander):
 
 class LunarLanderV(_LunarLander):
     fields = VELOCITY_FIELDS
+
+
+class LunarLander(_LunarLander):
+    """Gymnasium's continuous LunarLander as gymnasium defines it: the full state observed
+    and its own 1000-step limit, no expert by default. A state expert trained here sees
+    landings that end after step 160, which the -P/-V episodes cut off."""
+
+    fields = tuple(range(STATE_SIZE))
+    observation_size = STATE_SIZE
+    max_episode_steps = GYMNASIUM_STEPS
+    default_expert = "none"

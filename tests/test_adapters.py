@@ -102,6 +102,36 @@ def test_lunarlander_observes_its_fields_and_the_expert_reads_the_full_state(nam
     env.base.close()
 
 
+def _hover(s):
+    """Gymnasium's heuristic lander with its height target at 1.0: it hovers upright."""
+    angle_todo = (jnp.clip(s[0] * 0.5 + s[2], -0.4, 0.4) - s[4]) * 0.5 - s[5]
+    hover_todo = (1.0 - s[1]) * 0.5 - s[3] * 0.5
+    return jnp.clip(jnp.array([hover_todo * 20 - 1, -angle_todo * 20]), -1, 1)
+
+
+@pytest.mark.parametrize("name,limit,observed", [("lunarlander", 1000, 8), ("lunarlander_p", 160, 5)])
+def test_lunarlander_episodes_end_at_their_step_limit(name, limit, observed):
+    # "lunarlander" is gymnasium's own task (the full state, 1000 steps, no expert), where
+    # a state expert can be trained on landings that end after -P/-V's 160 steps.
+    env = cj.make_env(name)
+    assert (env.observation_size, env.max_episode_steps, env.has_expert) == (observed, limit, name != "lunarlander")
+    assert (cj.envs.saved_expert_digest(cj.config.EnvConfig(name)) is None) == (name == "lunarlander")
+
+    def run(key):
+        def step(s, _):
+            s = env.step(s, _hover(s.info["privileged_state"]))
+            return s, (s.done, s.info["truncation"], s.obs, s.info["privileged_state"])
+
+        return jax.lax.scan(step, env.reset(key), None, length=limit + 1)[1]
+
+    done, truncation, obs, state = jax.device_get(jax.jit(run)(jax.random.PRNGKey(0)))
+    assert done[: limit - 1].max() == 0 and done[limit - 1] == truncation[limit - 1] == 1
+    assert abs(state[limit - 1, 1] - 1.0) < 0.2  # hovering, not landed or lost
+    if name == "lunarlander":
+        np.testing.assert_array_equal(obs, state)
+    env.base.close()
+
+
 def test_expert_loader_rejects_a_recurrent_policy(tmp_path):
     cfg = cj.load_config("configs/car_flag/cosil.yaml")
     networks = make_networks(cfg.network, 3, 1)
