@@ -49,11 +49,11 @@ def _start_run(cfg, num_seeds: int, out: Path, config_source: str, show_progress
     """Trains cfg over num_seeds seeds as one vmapped run recorded in `out` (empty).
 
     Returns (exit code, summary dict or None)."""
-    import cosil_jax as cj
+    from cosil_jax.resume import expert_digest_of_run
 
     seeds = [cfg.seed + i for i in range(num_seeds)]
     record = {"seeds": seeds, "config_source": config_source}
-    digest = cj.envs.saved_expert_digest(cfg.env)
+    digest = expert_digest_of_run(cfg)
     if digest is not None:  # checked when the run is resumed (cosil_jax/resume.py)
         record["expert_sha256"] = digest
     (out / "config.yaml").write_text(yaml.safe_dump(cfg.to_dict(), sort_keys=False))

@@ -11,7 +11,7 @@ import csv
 import json
 import os
 from pathlib import Path
-from typing import Any, NamedTuple
+from typing import Any, NamedTuple, Optional
 
 import jax
 import numpy as np
@@ -45,15 +45,23 @@ def _keep_rows(path: Path, fieldnames: list, rows: list) -> None:
     os.replace(tmp, path)
 
 
+def expert_digest_of_run(cfg: Config) -> Optional[str]:
+    """The digest of the saved state expert that a run of cfg learns from, which run.json
+    records: None where the env's expert is code or absent, or where the algorithm never
+    reads mu(s) (SAC, TD3), whose results no expert changes."""
+    from cosil_jax.algorithms import get_algorithm
+    from cosil_jax.envs import saved_expert_digest
+
+    return saved_expert_digest(cfg.env) if get_algorithm(cfg.algo.name).uses_expert else None
+
+
 def check_expert(run_dir: Path, cfg: Config) -> None:
     """Refuses a run whose run.json records another saved state expert than the one cfg's
     env loads now: continuing it would train one run with two experts."""
-    from cosil_jax.envs import saved_expert_digest
-
     recorded = json.loads((Path(run_dir) / "run.json").read_text()).get("expert_sha256")
-    if recorded is None:  # envs whose expert is code, and runs written before the digest was kept
+    if recorded is None:  # no saved expert read, or a run written before the digest was kept
         return
-    current = saved_expert_digest(cfg.env)
+    current = expert_digest_of_run(cfg)
     if current != recorded:
         raise ConfigError(f"{run_dir} was trained with another state expert (sha256 {recorded[:12]} in run.json; "
                           f"env {cfg.env.name!r} now loads {current[:12] if current else 'none'}); continuing it would mix "

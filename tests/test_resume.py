@@ -10,7 +10,7 @@ import pytest
 import yaml
 
 import cosil_jax as cj
-from cosil_jax import checkpoint, cli
+from cosil_jax import checkpoint, cli, resume
 from cosil_jax.reporting import RunReporter
 from cosil_jax.train import Reporter, TrainState, train_state_template
 from tests.conftest import TINY
@@ -180,3 +180,6 @@ def test_a_run_of_another_saved_expert_is_neither_resumed_nor_reused(tmp_path, c
     for record in ({"seeds": [0], "expert_sha256": current}, {"seeds": [0]}):
         (run_dir / "run.json").write_text(json.dumps(record))
         assert cli._run_status(run_dir, cfg, 1) == "unfinished"
+    # Recurrent SAC never reads mu(s): its runs record no expert, and no expert change stops them.
+    assert resume.expert_digest_of_run(cfg) == current
+    assert resume.expert_digest_of_run(cj.load_config("configs/lunarlander_p/sac.yaml")) is None
