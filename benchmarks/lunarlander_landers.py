@@ -24,7 +24,6 @@ from gymnasium.envs.box2d.lunar_lander import heuristic
 from cosil_jax.state_expert import load_expert, packaged_expert_dir
 from envs_py.gym_factories import lunar_lander
 
-
 # kx, kv, ka, kw: attitude gains; k, vmax, vmin, gain: sink rate; cut: engines off on contact.
 DESCENT = (0.47937219699053885, 2.452183254241227, 0.42691836878281963, 0.5779549840596133,
            0.9447748966822314, 1.3403524318211348, 0.057649896678072174, 0.314280146305936, 0.0)
