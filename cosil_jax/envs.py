@@ -56,10 +56,11 @@ def env_spec(name: str):
 
 def saved_expert_digest(env_cfg) -> Optional[str]:
     """The digest (cosil_jax/state_expert.py) of the saved state expert that the env of a
-    config's env section loads; None for envs whose expert is code or absent.
+    config's env section loads; None for envs without `saved_expert_dir` (their expert
+    is code, absent, or not declared: user envs) and for env options that load none.
 
     Found without building the env: a domain with a saved expert names its directory
-    through a static `saved_expert_dir(**env options)`."""
+    through a class-level `saved_expert_dir(**env options)`."""
     from cosil_jax.state_expert import expert_digest
 
     locate = getattr(_entry(env_cfg.name), "saved_expert_dir", None)

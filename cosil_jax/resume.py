@@ -58,8 +58,12 @@ def expert_digest_of_run(cfg: Config) -> Optional[str]:
 def check_expert(run_dir: Path, cfg: Config) -> None:
     """Refuses a run whose run.json records another saved state expert than the one cfg's
     env loads now: continuing it would train one run with two experts."""
+    from cosil_jax.algorithms import get_algorithm
+
     recorded = json.loads((Path(run_dir) / "run.json").read_text()).get("expert_sha256")
-    if recorded is None:  # no saved expert read, or a run written before the digest was kept
+    # No saved expert read, a run written before the digest was kept, or an algorithm whose
+    # results no expert changes (a digest there comes from the version before de9e025).
+    if recorded is None or not get_algorithm(cfg.algo.name).uses_expert:
         return
     current = expert_digest_of_run(cfg)
     if current != recorded:

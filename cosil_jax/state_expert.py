@@ -22,12 +22,20 @@ def packaged_expert_dir(name: str) -> Path:
     return Path(str(resources.files("cosil_jax") / "experts" / name))
 
 
+def _expert_dir(directory: Path) -> Path:
+    directory = Path(directory)
+    if not (directory / "config.yaml").is_file():
+        raise FileNotFoundError(f"{directory} is not an expert directory (no config.yaml); "
+                                "train one with `cosil train-expert CONFIG --out DIR`")
+    return directory
+
+
 def expert_digest(directory: Path) -> str:
     """sha256 over the expert's config and checkpoint files (relative names and bytes).
 
     A run records it, so that a run resumed after the expert was replaced is refused
     instead of finishing with two experts."""
-    directory = Path(directory)
+    directory = _expert_dir(directory)
     files = [directory / "config.yaml", *sorted(p for p in (directory / "checkpoints").rglob("*") if p.is_file())]
     digest = hashlib.sha256()
     for path in files:
@@ -51,10 +59,7 @@ def load_expert(directory: Path, state_size: int, action_size: int, discrete: bo
     from cosil_jax.config import load_config
     from cosil_jax.networks import make_networks
 
-    directory = Path(directory)
-    if not (directory / "config.yaml").is_file():
-        raise FileNotFoundError(f"{directory} is not an expert directory (no config.yaml); "
-                                "train one with `cosil train-expert CONFIG --out DIR`")
+    directory = _expert_dir(directory)
     cfg = load_config(directory / "config.yaml")
     if cfg.network.rnn != "none":
         raise ValueError(f"{directory}: a state expert must be Markovian (network.rnn: none), got {cfg.network.rnn!r}")

@@ -6,7 +6,8 @@ velocity, left leg contact, right leg contact). -P observes the positions
 (0, 1, 4, 6, 7), -V the velocities (2, 3, 5, 6, 7). The expert is a Markovian SAC policy
 trained on the full state (`cosil train-expert configs/lunarlander_expert.yaml`) that
 ships with the package; its action is computed in JAX from the privileged state. There
-is no success flag: report the return.
+is no success flag: report the return. `lunarlander` is gymnasium's own task (the full
+state, 1000 steps, no expert), for training experts on landings that take longer.
 """
 import functools
 from pathlib import Path
@@ -68,7 +69,6 @@ class _LunarLander(PartiallyObserved):
                        num_workers=num_workers)
         fields = jnp.asarray(self.fields)
         super().__init__(base, observe=lambda s: s[..., fields], expert=mu, max_episode_steps=steps)
-
 
     @classmethod
     def saved_expert_dir(cls, expert: Optional[str] = None, **_) -> Optional[Path]:

@@ -135,7 +135,8 @@ def _expert_copy(tmp_path, name):
 
     from cosil_jax.state_expert import packaged_expert_dir
 
-    return Path(shutil.copytree(packaged_expert_dir("lunarlander"), tmp_path / name))
+    # shutil.copy gives the copies new modification times: the digest must not read them.
+    return Path(shutil.copytree(packaged_expert_dir("lunarlander"), tmp_path / name, copy_function=shutil.copy))
 
 
 def test_the_expert_digest_follows_the_saved_weights_and_config_not_their_place(tmp_path):
@@ -158,7 +159,6 @@ def test_the_expert_digest_follows_the_saved_weights_and_config_not_their_place(
 def test_a_run_of_another_saved_expert_is_neither_resumed_nor_reused(tmp_path, capsys):
     """Replacing the packaged expert mid-run must not silently train the rest with the
     new one (it happened by hand once, docs/RESULTS.md)."""
-    pytest.importorskip("Box2D")
     cfg = cj.load_config("configs/lunarlander_p/cosil.yaml")
     run_dir = tmp_path / "cosil"
     run_dir.mkdir()
@@ -180,6 +180,19 @@ def test_a_run_of_another_saved_expert_is_neither_resumed_nor_reused(tmp_path, c
     for record in ({"seeds": [0], "expert_sha256": current}, {"seeds": [0]}):
         (run_dir / "run.json").write_text(json.dumps(record))
         assert cli._run_status(run_dir, cfg, 1) == "unfinished"
-    # Recurrent SAC never reads mu(s): its runs record no expert, and no expert change stops them.
+    # Recurrent SAC never reads mu(s): its runs record no expert, and no expert change stops
+    # them, not even one whose run.json has a digest (written before SAC stopped recording one).
     assert resume.expert_digest_of_run(cfg) == current
-    assert resume.expert_digest_of_run(cj.load_config("configs/lunarlander_p/sac.yaml")) is None
+    sac = cj.load_config("configs/lunarlander_p/sac.yaml")
+    assert resume.expert_digest_of_run(sac) is None
+    (run_dir / "config.yaml").write_text(yaml.safe_dump(sac.to_dict(), sort_keys=False))
+    (run_dir / "run.json").write_text(json.dumps({"seeds": [0], "expert_sha256": "0" * 64}))
+    assert cli._run_status(run_dir, sac, 1) == "unfinished"
+
+
+def test_a_missing_expert_directory_is_named_before_anything_is_written(tmp_path, capsys):
+    out = tmp_path / "run"
+    assert cli.main(["train", "configs/lunarlander_p/cosil.yaml", "--out", str(out),
+                     "--set", f"env.kwargs={{expert: {tmp_path / 'nowhere'}}}"]) == 2
+    assert "nowhere is not an expert directory (no config.yaml); train one with" in capsys.readouterr().err
+    assert not (out / "run.json").exists()
