@@ -59,13 +59,14 @@ def check_expert(run_dir: Path, cfg: Config) -> None:
     """Refuses a run whose run.json records another saved state expert than the one cfg's
     env loads now: continuing it would train one run with two experts."""
     from cosil_jax.algorithms import get_algorithm
+    from cosil_jax.envs import saved_expert_digest
 
     recorded = json.loads((Path(run_dir) / "run.json").read_text()).get("expert_sha256")
-    # No saved expert read, a run written before the digest was kept, or an algorithm whose
-    # results no expert changes (a digest there comes from the version before de9e025).
+    # No saved expert read, a run written before the digest was kept, or an algorithm
+    # that never reads mu(s): its results no expert changes, whatever run.json says.
     if recorded is None or not get_algorithm(cfg.algo.name).uses_expert:
         return
-    current = expert_digest_of_run(cfg)
+    current = saved_expert_digest(cfg.env)
     if current != recorded:
         raise ConfigError(f"{run_dir} was trained with another state expert (sha256 {recorded[:12]} in run.json; "
                           f"env {cfg.env.name!r} now loads {current[:12] if current else 'none'}); continuing it would mix "
