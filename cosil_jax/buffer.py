@@ -59,16 +59,28 @@ def write_step(buf: EpisodeBuffer, slot, t, obs, state, expert, action, reward, 
 def finish_episodes(buf: EpisodeBuffer, slot, length, done):
     """Marks the slots of envs whose episode ended as sampleable and gives them new slots.
 
+    New slots are the next ones of the ring that no env is writing: an env in a long
+    episode keeps its slot even when the others end episodes fast enough to go round the
+    ring meanwhile (they skip it), so an unfinished episode is never overwritten. Needs a
+    capacity of at least 2 x num_envs (cosil_jax/config.py checks it): then the next 2E ring
+    positions hold at least E slots that no env holds.
+
     Returns (buffer, slots) with the new slot of each env that is done.
     """
-    capacity = buf.length.shape[0]
+    capacity, num_envs = buf.length.shape[0], slot.shape[0]
     lengths = buf.length.at[slot].set(jnp.where(done, length, buf.length[slot]))
+    candidates = (buf.next_slot + jnp.arange(2 * num_envs)) % capacity
+    free = jnp.all(candidates[:, None] != slot[None, :], axis=1)
+    # The k-th env that is done (in env order) takes the k-th free candidate.
     rank = jnp.cumsum(done) - 1
-    new_slot = (buf.next_slot + rank) % capacity
+    taken = free[None, :] & (jnp.cumsum(free)[None, :] - 1 == rank[:, None])  # [E, 2E]
+    pick = jnp.argmax(taken, axis=1)
+    new_slot = candidates[pick]
     # A recycled slot stops being sampleable until its new episode finishes; envs that
     # are not done point out of range so that their write is dropped.
     lengths = lengths.at[jnp.where(done, new_slot, capacity)].set(0, mode="drop")
-    buf = buf._replace(length=lengths, next_slot=(buf.next_slot + jnp.sum(done)) % capacity)
+    after_last = jnp.max(jnp.where(done, pick + 1, 0))  # the ring moves past the last slot taken
+    buf = buf._replace(length=lengths, next_slot=(buf.next_slot + after_last) % capacity)
     return buf, jnp.where(done, new_slot, slot)
 
 

@@ -271,8 +271,8 @@ def validate(cfg: Config) -> None:
         f"train.length_buckets must be at most max_episode_steps + 1 = {spec.max_episode_steps + 1}",
     )
     capacity = t.buffer_size // spec.max_episode_steps
-    _require(
-        capacity > t.num_envs,
+    _require(  # every env holds a slot, and each env that ends an episode needs a free one
+        capacity >= 2 * t.num_envs,
         f"train.buffer_size ({t.buffer_size}) holds {capacity} episodes of {spec.max_episode_steps} steps; "
-        f"it must hold more than num_envs ({t.num_envs})",
+        f"it must hold at least 2 x num_envs ({2 * t.num_envs})",
     )

@@ -57,3 +57,24 @@ def test_sampling_is_uniform_over_finished_episodes():
     assert counts[[0, 3, 6, 7]].sum() == 0
     np.testing.assert_allclose(counts[[1, 2, 4, 5]] / 4000, 0.25, atol=0.03)
     np.testing.assert_array_equal(np.asarray(batch.length), np.asarray(lengths)[chosen])
+
+
+def test_an_unfinished_episode_keeps_its_slot_while_the_ring_goes_round():
+    # Env 0 plays one long episode in slot 0 while env 1 ends an episode at every step:
+    # env 1 goes round the 4-slot ring twice and skips slot 0 each time (a plain ring
+    # would hand it slot 0 at its third episode and overwrite env 0's rows 0-2).
+    buf = B.init_buffer(capacity=4, max_episode_steps=8, obs_size=1, state_size=1, action_size=1)
+    buf = buf._replace(next_slot=jnp.asarray(2, jnp.int32))
+    slot, slots_of_env1 = jnp.array([0, 1]), []
+    for t in range(7):
+        buf, slot = _write(buf, slot, jnp.array([t, 0]), [float(t), 100.0 + t], [False, True])
+        slots_of_env1.append(int(slot[1]))
+    assert slots_of_env1 == [2, 3, 1, 2, 3, 1, 2]
+    np.testing.assert_allclose(buf.obs[0, :8, 0], [0, 1, 2, 3, 4, 5, 6, 6.5])  # env 0's episode, whole
+    np.testing.assert_array_equal(buf.length, [0, 1, 0, 1])  # slot 2 is env 1's running one
+    buf, slot = _write(buf, slot, jnp.array([7, 0]), [7.0, 107.0], [True, True])
+    # Both end: env 0's slot becomes sampleable with 8 transitions; the ring, at 3, gives
+    # env 0 slot 3 and env 1 slot 1 (skipping 0 and 2, which both envs just finished).
+    np.testing.assert_array_equal(buf.length, [8, 0, 1, 0])
+    np.testing.assert_array_equal(slot, [3, 1])
+    assert int(buf.next_slot) == 2
