@@ -21,7 +21,7 @@ class EpisodeBuffer(NamedTuple):
     reward: jax.Array  # [N, T+1]
     terminal: jax.Array  # [N, T+1]
     length: jax.Array  # [N] transitions of a finished episode, 0 otherwise
-    next_slot: jax.Array  # [] where the next episode starts (mod N)
+    next_slot: jax.Array  # [] where the search for the next free slot starts (mod N)
 
 
 def init_buffer(capacity: int, max_episode_steps: int, obs_size: int, state_size: int, action_size: int):
@@ -68,6 +68,9 @@ def finish_episodes(buf: EpisodeBuffer, slot, length, done):
     Returns (buffer, slots) with the new slot of each env that is done.
     """
     capacity, num_envs = buf.length.shape[0], slot.shape[0]
+    if capacity < 2 * num_envs:  # static shapes: caught at trace time, also for callers that skip the config
+        raise ValueError(f"an episode buffer of {capacity} slots is too small for {num_envs} envs; "
+                         f"it needs at least 2 x num_envs = {2 * num_envs}")
     lengths = buf.length.at[slot].set(jnp.where(done, length, buf.length[slot]))
     candidates = (buf.next_slot + jnp.arange(2 * num_envs)) % capacity
     free = jnp.all(candidates[:, None] != slot[None, :], axis=1)

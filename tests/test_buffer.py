@@ -2,6 +2,7 @@
 import jax
 import jax.numpy as jnp
 import numpy as np
+import pytest
 
 from cosil_jax import buffer as B
 
@@ -62,7 +63,7 @@ def test_sampling_is_uniform_over_finished_episodes():
 def test_an_unfinished_episode_keeps_its_slot_while_the_ring_goes_round():
     # Env 0 plays one long episode in slot 0 while env 1 ends an episode at every step:
     # env 1 goes round the 4-slot ring twice and skips slot 0 each time (a plain ring
-    # would hand it slot 0 at its third episode and overwrite env 0's rows 0-2).
+    # would hand it slot 0 for its fourth episode and overwrite env 0's rows 0-1).
     buf = B.init_buffer(capacity=4, max_episode_steps=8, obs_size=1, state_size=1, action_size=1)
     buf = buf._replace(next_slot=jnp.asarray(2, jnp.int32))
     slot, slots_of_env1 = jnp.array([0, 1]), []
@@ -78,3 +79,9 @@ def test_an_unfinished_episode_keeps_its_slot_while_the_ring_goes_round():
     np.testing.assert_array_equal(buf.length, [8, 0, 1, 0])
     np.testing.assert_array_equal(slot, [3, 1])
     assert int(buf.next_slot) == 2
+
+
+def test_a_ring_smaller_than_twice_the_envs_is_refused():
+    buf = B.init_buffer(capacity=3, max_episode_steps=2, obs_size=1, state_size=1, action_size=1)
+    with pytest.raises(ValueError, match="3 slots is too small for 2 envs; it needs at least 2 x num_envs = 4"):
+        B.finish_episodes(buf, jnp.array([0, 1]), jnp.array([1, 1]), jnp.array([True, True]))
