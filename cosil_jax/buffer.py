@@ -38,6 +38,12 @@ def init_buffer(capacity: int, max_episode_steps: int, obs_size: int, state_size
     )
 
 
+def min_capacity(num_envs: int) -> int:
+    """Fewest episodes the ring may hold: every env holds a slot, and each env that ends an
+    episode needs a free one (finish_episodes)."""
+    return 2 * num_envs
+
+
 def capacity_for(buffer_size: int, max_episode_steps: int) -> int:
     """Episodes that fit into a budget of `buffer_size` transitions."""
     return buffer_size // max_episode_steps
@@ -62,15 +68,15 @@ def finish_episodes(buf: EpisodeBuffer, slot, length, done):
     New slots are the next ones of the ring that no env is writing: an env in a long
     episode keeps its slot even when the others end episodes fast enough to go round the
     ring meanwhile (they skip it), so an unfinished episode is never overwritten. Needs a
-    capacity of at least 2 x num_envs (cosil_jax/config.py checks it): then the next 2E ring
-    positions hold at least E slots that no env holds.
+    capacity of at least min_capacity = 2 x num_envs (cosil_jax/config.py checks it too):
+    then the next 2E ring positions hold at least E slots that no env holds.
 
     Returns (buffer, slots) with the new slot of each env that is done.
     """
     capacity, num_envs = buf.length.shape[0], slot.shape[0]
-    if capacity < 2 * num_envs:  # static shapes: caught at trace time, also for callers that skip the config
+    if capacity < min_capacity(num_envs):  # static shapes: caught at trace time, also for callers that skip the config
         raise ValueError(f"an episode buffer of {capacity} slots is too small for {num_envs} envs; "
-                         f"it needs at least 2 x num_envs = {2 * num_envs}")
+                         f"it needs at least 2 x num_envs = {min_capacity(num_envs)}")
     lengths = buf.length.at[slot].set(jnp.where(done, length, buf.length[slot]))
     candidates = (buf.next_slot + jnp.arange(2 * num_envs)) % capacity
     free = jnp.all(candidates[:, None] != slot[None, :], axis=1)

@@ -204,6 +204,7 @@ def _require(ok: bool, message: str) -> None:
 def validate(cfg: Config) -> None:
     """Checks names against the registries and sizes against each other."""
     from cosil_jax.algorithms import ALGORITHMS
+    from cosil_jax.buffer import capacity_for, min_capacity
     from cosil_jax.envs import env_options, env_spec
 
     try:
@@ -270,9 +271,9 @@ def validate(cfg: Config) -> None:
         t.length_buckets <= spec.max_episode_steps + 1,
         f"train.length_buckets must be at most max_episode_steps + 1 = {spec.max_episode_steps + 1}",
     )
-    capacity = t.buffer_size // spec.max_episode_steps
-    _require(  # every env holds a slot, and each env that ends an episode needs a free one
-        capacity >= 2 * t.num_envs,
+    capacity, least = capacity_for(t.buffer_size, spec.max_episode_steps), min_capacity(t.num_envs)
+    _require(
+        capacity >= least,
         f"train.buffer_size ({t.buffer_size}) holds {capacity} episodes of {spec.max_episode_steps} steps; "
-        f"it must hold at least 2 x num_envs ({2 * t.num_envs})",
+        f"it must hold at least 2 x num_envs ({least})",
     )
