@@ -74,11 +74,12 @@ def finish_episodes(buf: EpisodeBuffer, slot, length, done):
     Returns (buffer, slots) with the new slot of each env that is done.
     """
     capacity, num_envs = buf.length.shape[0], slot.shape[0]
-    if capacity < min_capacity(num_envs):  # static shapes: caught at trace time, also for callers that skip the config
+    window = min_capacity(num_envs)  # ring positions looked ahead: they hold >= E slots no env holds
+    if capacity < window:  # static shapes: caught at trace time, also for callers that skip the config
         raise ValueError(f"an episode buffer of {capacity} slots is too small for {num_envs} envs; "
-                         f"it needs at least 2 x num_envs = {min_capacity(num_envs)}")
+                         f"it needs at least 2 x num_envs = {window}")
     lengths = buf.length.at[slot].set(jnp.where(done, length, buf.length[slot]))
-    candidates = (buf.next_slot + jnp.arange(2 * num_envs)) % capacity
+    candidates = (buf.next_slot + jnp.arange(window)) % capacity
     free = jnp.all(candidates[:, None] != slot[None, :], axis=1)
     # The k-th env that is done (in env order) takes the k-th free candidate.
     rank = jnp.cumsum(done) - 1
