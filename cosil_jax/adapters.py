@@ -142,9 +142,8 @@ def from_brax(env, observe: Callable, expert: Callable, max_episode_steps: int, 
     return PartiallyObserved(env, observe, expert, max_episode_steps, success, discrete=discrete)
 
 
-class FullyObserved(SizedEnv):
-    """A cosil-jax env whose observation is its privileged state: for Markovian agents,
-    such as the state expert itself (`env.observe_state: true`)."""
+class _MappedEnv(SizedEnv):
+    """An env that passes every state its inner env returns through _map."""
 
     def __init__(self, env):
         self.env = env
@@ -152,19 +151,42 @@ class FullyObserved(SizedEnv):
         self.reports_success = getattr(env, "reports_success", True)
         self.has_expert = getattr(env, "has_expert", True)
         self.state_size = env.state_size
-        self._observation_size, self._action_size, self._backend = env.state_size, env.action_size, env.backend
+        self._observation_size, self._action_size, self._backend = env.observation_size, env.action_size, env.backend
 
-    def _full(self, state: State) -> State:
-        return state.replace(obs=state.info["privileged_state"])
+    def _map(self, state: State) -> State:
+        raise NotImplementedError
 
     def reset(self, rng):
-        return self._full(self.env.reset(rng))
+        return self._map(self.env.reset(rng))
 
     def step(self, state, action):
-        return self._full(self.env.step(state, action))
+        return self._map(self.env.step(state, action))
 
     def reset_if(self, done, state, rng):
-        return self._full(reset_if(self.env, done, state, rng))
+        return self._map(reset_if(self.env, done, state, rng))
 
     def release(self, state):
         return self.env.release(state) if hasattr(self.env, "release") else state
+
+
+class FullyObserved(_MappedEnv):
+    """A cosil-jax env whose observation is its privileged state: for Markovian agents,
+    such as the state expert itself (`env.observe_state: true`)."""
+
+    def __init__(self, env):
+        super().__init__(env)
+        self._observation_size = env.state_size
+
+    def _map(self, state: State) -> State:
+        return state.replace(obs=state.info["privileged_state"])
+
+
+class TimeLimitTerminal(_MappedEnv):
+    """An env whose time limit ends the task (`env.time_limit_terminal: true`): the step
+    at the limit is reported as terminal, not as a truncation, so the critic does not
+    bootstrap through it. For a Markovian state expert that must finish within the limit
+    (LunarLander's 160 steps): bootstrapping values a state by what follows it, however
+    late, so it learns no hurry; cutting the value at the limit does."""
+
+    def _map(self, state: State) -> State:
+        return state.replace(info={**state.info, "truncation": jnp.zeros_like(state.info["truncation"])})

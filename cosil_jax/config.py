@@ -25,6 +25,9 @@ class EnvConfig:
     # Observe the privileged state instead of the partial observation (Markovian agents
     # such as the state expert, `cosil train-expert`).
     observe_state: bool = False
+    # The time limit ends the task: the critic does not bootstrap through it (default:
+    # it does, as the limit is only where the run stops watching).
+    time_limit_terminal: bool = False
 
 
 @dataclasses.dataclass(frozen=True)

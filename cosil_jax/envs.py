@@ -82,10 +82,13 @@ def make_env(name: str, **kwargs: Any):
 
 def env_from_config(env_cfg):
     """The env of a config's env section; observe_state exposes the privileged state as
-    the observation (Markovian agents such as the state expert)."""
+    the observation (Markovian agents such as the state expert), time_limit_terminal
+    ends the task at the time limit (cosil_jax/adapters.py TimeLimitTerminal)."""
+    from cosil_jax.adapters import FullyObserved, TimeLimitTerminal
+
     env = make_env(env_cfg.name, **env_cfg.kwargs)
     if env_cfg.observe_state:
-        from cosil_jax.adapters import FullyObserved
-
         env = FullyObserved(env)
+    if env_cfg.time_limit_terminal:
+        env = TimeLimitTerminal(env)
     return env

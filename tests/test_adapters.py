@@ -102,6 +102,31 @@ def test_lunarlander_observes_its_fields_and_the_expert_reads_the_full_state(nam
     env.base.close()
 
 
+def test_time_limit_terminal_reports_the_limit_as_terminal():
+    # A balanced CartPole runs to the 200-step limit. Plain, the last step is a
+    # truncation (the critic bootstraps through it); with time_limit_terminal it is
+    # terminal, and nothing else about the episode changes.
+    from cosil_jax.adapters import TimeLimitTerminal
+
+    def run(env, key):
+        def step(s, _):
+            s = env.step(s, s.info["expert_action"])
+            return s, (s.done, s.info["truncation"], s.reward, s.obs)
+
+        return jax.lax.scan(step, env.reset(key), None, length=200)[1]
+
+    key = jax.random.PRNGKey(3)
+    plain = jax.device_get(jax.jit(lambda k: run(_cartpole_p(), k))(key))
+    ended = jax.device_get(jax.jit(lambda k: run(TimeLimitTerminal(_cartpole_p()), k))(key))
+    assert plain[0][:-1].max() == 0 and plain[0][-1] == plain[1][-1] == 1
+    assert ended[0][-1] == 1 and ended[1].max() == 0
+    for a, b in zip(plain[2:], ended[2:]):
+        np.testing.assert_array_equal(a, b)
+    env = cj.envs.env_from_config(cj.config.EnvConfig("lunarlander_p", {"expert": "none"}, True, True))
+    assert type(env).__name__ == "TimeLimitTerminal" and env.observation_size == 8
+    env.env.env.base.close()
+
+
 def _hover(s):
     """Gymnasium's heuristic lander with its height target at 1.0: it hovers upright."""
     angle_todo = (jnp.clip(s[0] * 0.5 + s[2], -0.4, 0.4) - s[4]) * 0.5 - s[5]
