@@ -9,6 +9,7 @@ never waits on disk; `close()` drains it, on every exit path. metrics.csv rows c
 wall_seconds, the run's elapsed time (summed over resumed segments).
 """
 import csv
+import logging
 import math
 import queue
 import threading
@@ -34,6 +35,19 @@ class TrainingDiverged(FloatingPointError):
 class CheckpointFailed(OSError):
     """Writing a checkpoint failed (disk full, permissions): training stops rather than
     going on without them."""
+
+
+class _DeliberateStops(logging.Filter):
+    """JAX logs the traceback of every exception raised in a debug callback before it
+    re-raises it. For the stops above, raised on purpose and reported by the CLI in one
+    line, that traceback is noise (a Ctrl-C printed a screen of it); other errors keep it."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        error = record.exc_info[1] if record.exc_info else None
+        return not isinstance(error, (TrainingInterrupted, TrainingDiverged, CheckpointFailed))
+
+
+logging.getLogger("jax._src.debugging").addFilter(_DeliberateStops())
 
 
 def _seed_key(key) -> tuple:

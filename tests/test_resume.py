@@ -202,3 +202,17 @@ def test_a_missing_expert_directory_is_named_before_anything_is_written(tmp_path
                      "--set", f"env.kwargs={{expert: {tmp_path / 'nowhere'}}}"]) == 2
     assert "nowhere is not an expert directory (no config.yaml); train one with" in capsys.readouterr().err
     assert not (out / "run.json").exists()
+
+
+@pytest.mark.parametrize("error,logged", [(TrainingInterrupted("stop"), False), (ValueError("a bug"), True)])
+def test_a_deliberate_stop_prints_no_callback_traceback(error, logged, caplog):
+    # JAX logs the traceback of an exception raised in a debug callback; a Ctrl-C stop
+    # (raised on purpose, reported by the CLI in one line) must not flood the terminal,
+    # while a real error in a callback keeps its traceback.
+    def raise_it(_):
+        raise error
+
+    with pytest.raises(Exception):
+        jax.block_until_ready(jax.jit(lambda x: jax.debug.callback(raise_it, x) or x)(1.0))
+    failed = [r for r in caplog.records if "jax.debug.callback failed" in r.getMessage()]
+    assert bool(failed) == logged
