@@ -64,6 +64,47 @@ def test_gymnax_adapter_truncates_at_the_step_limit_and_trains():
     assert (out.metrics["eval/return"] >= 1).all()  # every CartPole step pays 1
 
 
+def _upright(s):
+    """A hand-written expert for Brax's inverted pendulum on its full state
+    (cart x, pole angle, their velocities): push the cart toward where the pole leans."""
+    return jnp.clip(jnp.array([3.0 * s[1] + 0.5 * s[3] + 0.3 * s[0] + 0.3 * s[2]]), -1.0, 1.0)
+
+
+def test_brax_adapter_matches_brax_and_adds_the_expert():
+    from brax import envs as brax_envs
+
+    base = brax_envs.get_environment("inverted_pendulum", backend="mjx")
+    env = cj.from_brax(base, observe=lambda s: s[:2], expert=_upright, max_episode_steps=50)
+    assert (env.observation_size, env.state_size, env.action_size, env.discrete) == (2, 4, 1, False)
+
+    def run(key, act):  # the adapter and the bare Brax env, side by side on the same actions
+        def step(carry, _):
+            s, b = carry
+            a = act(s)
+            s, b = env.step(s, a), base.step(b, a)
+            return (s, b), (s.obs, s.info["privileged_state"], s.info["expert_action"], s.reward, s.done,
+                            s.info["truncation"], b.obs, b.reward, b.done)
+
+        return jax.lax.scan(step, (env.reset(key), base.reset(key)), None, length=50)[1]
+
+    run = jax.jit(run, static_argnums=1)
+    # The expert balances the pole until the step limit cuts the episode; with no push
+    # the pole falls (Brax's own termination, at step 21) first.
+    for act, balanced in ((lambda s: s.info["expert_action"], True), (lambda s: jnp.zeros(1), False)):
+        obs, state, expert, reward, done, truncation, b_obs, b_reward, b_done = jax.device_get(
+            run(jax.random.PRNGKey(0), act))
+        np.testing.assert_array_equal(state, b_obs)
+        np.testing.assert_array_equal(obs, b_obs[:, :2])
+        np.testing.assert_allclose(expert, jax.vmap(_upright)(b_obs), rtol=1e-5, atol=1e-7)  # fused in the scan
+        np.testing.assert_array_equal(reward, b_reward)
+        end = int(np.argmax(done))  # the adapter's episode ends at its first done
+        assert done.max() == 1 and b_done[:end].max(initial=0) == 0
+        if balanced:
+            assert end == 49 and truncation[end] == 1 and b_done[end] == 0
+        else:
+            assert end < 49 and truncation[end] == 0 and b_done[end] == 1
+
+
 def test_unknown_env_lists_registered_ones_with_user_envs():
     cj.register_env("cartpole_p", _cartpole_p)
     with pytest.raises(cj.ConfigError, match="registered: .*cartpole_p.*lunarlander_p"):
