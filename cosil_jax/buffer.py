@@ -107,3 +107,29 @@ def sample_episodes(buf: EpisodeBuffer, key: jax.Array, batch_size: int) -> Batc
         expert_action=buf.expert_action[idx],
         length=buf.length[idx],
     )
+
+
+def sample_transitions(buf: EpisodeBuffer, key: jax.Array, batch_size: int) -> Batch:
+    """Uniformly samples single transitions of finished episodes with replacement, each
+    as a one-transition episode (rows t and t+1, length 1), batch-major ([B, 2, ...]).
+
+    For Markovian networks, which read no history: a batch of B independent transitions
+    instead of whole episodes, whose steps are strongly correlated (train.sample)."""
+    key_slot, key_t = jax.random.split(key)
+    length = buf.length.astype(jnp.float32)
+    idx = jax.random.choice(key_slot, length.shape[0], (batch_size,), p=length / jnp.sum(length))
+    t = jnp.floor(jax.random.uniform(key_t, (batch_size,)) * length[idx]).astype(jnp.int32)
+    rows = t[:, None] + jnp.arange(2)
+
+    def take(x):
+        return x[idx[:, None], rows]
+
+    return Batch(
+        obs=take(buf.obs),
+        state=take(buf.state),
+        action=take(buf.action),
+        reward=take(buf.reward),
+        terminal=take(buf.terminal),
+        expert_action=take(buf.expert_action),
+        length=jnp.ones((batch_size,), jnp.int32),
+    )

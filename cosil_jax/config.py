@@ -72,7 +72,10 @@ class TrainConfig:
     num_envs: int = 1
     steps_per_iteration: int = 1  # env steps per env between update phases
     updates_per_step: float = 1.0  # gradient updates per env step
-    batch_size: int = 32  # episodes
+    batch_size: int = 32  # episodes, or transitions with sample: transitions
+    # "episodes" (whole histories, which recurrent networks need) or "transitions"
+    # (independent single steps, for Markovian networks: network.rnn: none).
+    sample: str = "episodes"
     buffer_size: int = 1_000_000  # transitions
     random_init_episodes: int = 5
     eval_every: int = 4_000  # env steps
@@ -253,6 +256,11 @@ def validate(cfg: Config) -> None:
     for key in ("total_env_steps", "num_envs", "steps_per_iteration", "batch_size", "eval_every",
                 "num_eval_episodes", "length_buckets", "buffer_size"):
         _require(getattr(t, key) > 0, f"train.{key} must be positive, got {getattr(t, key)}")
+    _require(t.sample in ("episodes", "transitions"),
+             f"train.sample must be 'episodes' or 'transitions', got {t.sample!r}")
+    _require(t.sample == "episodes" or cfg.network.rnn == "none",
+             f"train.sample: transitions carry no history, so they need network.rnn: none "
+             f"(got {cfg.network.rnn!r}); a recurrent network samples episodes")
     _require(t.random_init_episodes >= 1, "train.random_init_episodes must be >= 1 (updates need stored episodes)")
     _require(t.updates_per_step > 0, f"train.updates_per_step must be positive, got {t.updates_per_step}")
     per_iter = cfg.env_steps_per_iteration()

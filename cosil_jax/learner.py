@@ -100,6 +100,8 @@ def make_learner(networks: Networks, cfg: Config, max_episode_steps: int) -> Lea
         return LearnerState(actor, critic, target_actor, target_critic, log_alpha, actor_opt, critic_opt,
                             alpha_opt, state.updates + 1), metrics
 
-    sizes = bucket_sizes(max_episode_steps + 1, cfg.train.length_buckets)
+    # A batch of single transitions has two rows (t, t+1); episodes are cut to buckets.
+    sizes = ((2,) if cfg.train.sample == "transitions"
+             else bucket_sizes(max_episode_steps + 1, cfg.train.length_buckets))
     update = length_bucketed(update_at, sizes, rows_needed=lambda state, batch, key, progress: jnp.max(batch.length) + 1)
     return Learner(init=init, update=update)

@@ -126,12 +126,14 @@ def make_train(cfg: Config, reporter: Optional[Reporter] = None, start_eval: int
 
         return lax.scan(step, collector, jax.random.split(key, steps))[0]
 
+    sample = buffer_lib.sample_transitions if tc.sample == "transitions" else buffer_lib.sample_episodes
+
     def update(learner_state, collector, key):
         buffer, now = collector.buffer, progress(collector.env_steps)
 
         def one(ls, k):
             k_sample, k_update = jax.random.split(k)
-            batch = buffer_lib.sample_episodes(buffer, k_sample, tc.batch_size)
+            batch = sample(buffer, k_sample, tc.batch_size)
             return learner.update(ls, batch, k_update, now)
 
         learner_state, metrics = lax.scan(one, learner_state, jax.random.split(key, shape.updates_per_iteration))

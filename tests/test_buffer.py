@@ -85,3 +85,23 @@ def test_a_ring_smaller_than_twice_the_envs_is_refused():
     buf = B.init_buffer(capacity=3, max_episode_steps=2, obs_size=1, state_size=1, action_size=1)
     with pytest.raises(ValueError, match="3 slots is too small for 2 envs; it needs at least 2 x num_envs = 4"):
         B.finish_episodes(buf, jnp.array([0, 1]), jnp.array([1, 1]), jnp.array([True, True]))
+
+
+def test_transition_sampling_is_uniform_over_finished_transitions():
+    # Slots hold finished episodes of 1, 2, 3 and 4 transitions (10 in all) and three
+    # unfinished ones; each (slot, t) is drawn with probability 1/10, as rows t and t+1.
+    buf = B.init_buffer(capacity=8, max_episode_steps=4, obs_size=1, state_size=1, action_size=1)
+    lengths = jnp.array([0, 1, 2, 0, 3, 4, 0, 0], jnp.int32)
+    code = 10.0 * jnp.arange(8.0)[:, None] + jnp.arange(5.0)[None, :]  # 10 x slot + row
+    buf = buf._replace(length=lengths, obs=code[..., None], reward=code, action=code[..., None] + 0.5)
+    batch = B.sample_transitions(buf, jax.random.PRNGKey(2), 10000)
+    assert batch.obs.shape == (10000, 2, 1) and set(np.asarray(batch.length)) == {1}
+    first = np.asarray(batch.obs[:, 0, 0]).astype(int)
+    slot, t = first // 10, first % 10
+    assert (t < np.asarray(lengths)[slot]).all()  # a transition of a finished episode
+    np.testing.assert_array_equal(np.asarray(batch.obs[:, 1, 0]), first + 1)  # its next row
+    np.testing.assert_array_equal(np.asarray(batch.reward[:, 0]), first)
+    np.testing.assert_array_equal(np.asarray(batch.action[:, 0, 0]), first + 0.5)
+    counts = np.bincount(first, minlength=80)
+    np.testing.assert_allclose(counts[counts > 0] / 10000, 0.1, atol=0.012)
+    assert (counts > 0).sum() == 10

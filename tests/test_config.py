@@ -56,3 +56,12 @@ def test_bad_values_name_the_key(overrides, message):
 def test_missing_file_is_a_clear_error(tmp_path):
     with pytest.raises(ConfigError, match="config file not found"):
         cj.load_config(tmp_path / "nope.yaml")
+
+
+def test_transition_batches_need_a_markovian_network():
+    with pytest.raises(cj.ConfigError, match="transitions carry no history, so they need network.rnn: none"):
+        cj.load_config("configs/car_flag/sac.yaml", {"train.sample": "transitions"})
+    with pytest.raises(cj.ConfigError, match="train.sample must be 'episodes' or 'transitions', got 'steps'"):
+        cj.load_config("configs/car_flag/sac.yaml", {"train.sample": "steps"})
+    cfg = cj.load_config("configs/lunarlander_expert.yaml", {"train.sample": "transitions"})
+    assert (cfg.train.sample, cfg.network.rnn) == ("transitions", "none")
