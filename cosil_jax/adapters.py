@@ -184,9 +184,10 @@ class FullyObserved(_MappedEnv):
 class TimeLimitTerminal(_MappedEnv):
     """An env whose time limit ends the task (`env.time_limit_terminal: true`): the step
     at the limit is reported as terminal, not as a truncation, so the critic does not
-    bootstrap through it. For a Markovian state expert that must finish within the limit
-    (LunarLander's 160 steps): bootstrapping values a state by what follows it, however
-    late, so it learns no hurry; cutting the value at the limit does."""
+    bootstrap through it. Meant for a task that must be done within the limit (a state
+    expert for LunarLander's 160 steps): bootstrapping values a state by all that follows
+    it, however late. An agent that does not see the clock then learns from targets that
+    depend on it; on LunarLander it did not make the expert land sooner (docs/RESULTS.md)."""
 
     def _map(self, state: State) -> State:
         return state.replace(info={**state.info, "truncation": jnp.zeros_like(state.info["truncation"])})
