@@ -94,19 +94,24 @@ def finish_episodes(buf: EpisodeBuffer, slot, length, done):
     return buf, jnp.where(done, new_slot, slot)
 
 
+def _gathered(buf: EpisodeBuffer, take, length) -> Batch:
+    """The Batch of the per-step fields of buf, each indexed by take(field)."""
+    return Batch(
+        obs=take(buf.obs),
+        state=take(buf.state),
+        action=take(buf.action),
+        reward=take(buf.reward),
+        terminal=take(buf.terminal),
+        expert_action=take(buf.expert_action),
+        length=length,
+    )
+
+
 def sample_episodes(buf: EpisodeBuffer, key: jax.Array, batch_size: int) -> Batch:
     """Uniformly samples finished episodes with replacement, batch-major ([B, T+1, ...])."""
     valid = (buf.length > 0).astype(jnp.float32)
     idx = jax.random.choice(key, valid.shape[0], (batch_size,), p=valid / jnp.sum(valid))
-    return Batch(
-        obs=buf.obs[idx],
-        state=buf.state[idx],
-        action=buf.action[idx],
-        reward=buf.reward[idx],
-        terminal=buf.terminal[idx],
-        expert_action=buf.expert_action[idx],
-        length=buf.length[idx],
-    )
+    return _gathered(buf, lambda x: x[idx], buf.length[idx])
 
 
 def sample_transitions(buf: EpisodeBuffer, key: jax.Array, batch_size: int) -> Batch:
@@ -120,16 +125,4 @@ def sample_transitions(buf: EpisodeBuffer, key: jax.Array, batch_size: int) -> B
     idx = jax.random.choice(key_slot, length.shape[0], (batch_size,), p=length / jnp.sum(length))
     t = jnp.floor(jax.random.uniform(key_t, (batch_size,)) * length[idx]).astype(jnp.int32)
     rows = t[:, None] + jnp.arange(2)
-
-    def take(x):
-        return x[idx[:, None], rows]
-
-    return Batch(
-        obs=take(buf.obs),
-        state=take(buf.state),
-        action=take(buf.action),
-        reward=take(buf.reward),
-        terminal=take(buf.terminal),
-        expert_action=take(buf.expert_action),
-        length=jnp.ones((batch_size,), jnp.int32),
-    )
+    return _gathered(buf, lambda x: x[idx[:, None], rows], jnp.ones((batch_size,), jnp.int32))
