@@ -44,9 +44,8 @@ def _actor_critic(bonus, **kwargs):
 ALGORITHMS = {
     "sac": Algorithm(_actor_critic(ENTROPY), uses_expert=False),
     "cosil": Algorithm(_actor_critic(IMITATION)),
-    "bc": Algorithm(lambda networks, cfg: make_imitation_loss(networks), explore=exploration.mode, critic=False),
-    "dagger": Algorithm(lambda networks, cfg: make_imitation_loss(networks), explore=exploration.dagger,
-                        critic=False),
+    "bc": Algorithm(make_imitation_loss, explore=exploration.mode, critic=False),
+    "dagger": Algorithm(make_imitation_loss, explore=exploration.dagger, critic=False),
     "bc2sac": Algorithm(_actor_critic(
         ENTROPY,
         # w = 1 also holds alpha still during BC (its loss is weighted by 1 - w).

@@ -52,7 +52,12 @@ class AlgoConfig:
     tau: float = 0.005
     init_alpha: float = 1.0
     autotune_alpha: bool = True  # false keeps alpha at init_alpha
-    Dbar: float = 1.0  # COSIL divergence target
+    # COSIL's divergence target: alpha grows while D > Dbar. A negative Dbar is never
+    # reached (D >= 0), so alpha grows at every update (the reference's LunarLander).
+    Dbar: float = 1.0
+    # Continuous D: "pre_tanh" (mu - mean)^2, the reference's form, or "squashed"
+    # (mu - tanh(mean))^2 (cosil_jax/divergence.py). Discrete D is the cross entropy.
+    divergence: str = "pre_tanh"
     target_entropy: Optional[float] = None  # SAC; None means -|A|, or beta log|A| when discrete
     target_entropy_ratio: float = 0.7  # SAC-discrete's beta (the reference's default)
     # Baselines (SPEC 3; appendix G.2 grids in the comments).
@@ -240,7 +245,10 @@ def validate(cfg: Config) -> None:
     _require(0.0 < a.tau <= 1.0, f"algo.tau must be in (0, 1], got {a.tau}")
     for key in ("actor_lr", "critic_lr", "alpha_lr", "init_alpha"):
         _require(getattr(a, key) > 0, f"algo.{key} must be positive, got {getattr(a, key)}")
-    _require(a.Dbar >= 0, f"algo.Dbar must be >= 0, got {a.Dbar}")
+    from cosil_jax.divergence import CONTINUOUS_FORMS
+
+    _require(a.divergence in CONTINUOUS_FORMS,
+             f"algo.divergence must be one of {', '.join(CONTINUOUS_FORMS)}, got {a.divergence!r}")
     for key in ("p_bc", "w_bc"):
         _require(0.0 <= getattr(a, key) <= 1.0, f"algo.{key} must be in [0, 1], got {getattr(a, key)}")
     _require(0.0 < a.dagger_decay_fraction <= 1.0,

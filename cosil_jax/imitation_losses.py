@@ -2,12 +2,13 @@
 
     L(pi) = E_{(h, s) ~ D} [ D(mu(s), pi(h)) ]
 
-with the same D as COSIL (squared error of tanh(mean) for continuous actions, cross
-entropy for discrete). There is no critic and no alpha; BC and DAgger differ only in
+with the same D as COSIL (the squared error of the pre-tanh mean, or of the action with
+algo.divergence: squashed, for continuous actions; cross entropy for discrete). There is no critic and no alpha; BC and DAgger differ only in
 who acts while the buffer fills (cosil_jax/exploration.py).
 """
 import jax
 
+from cosil_jax.config import AlgoConfig
 from cosil_jax.divergence import policy_divergence
 from cosil_jax.losses import (
     Batch,
@@ -20,7 +21,7 @@ from cosil_jax.losses import (
 from cosil_jax.networks import Networks
 
 
-def make_imitation_loss(networks: Networks):
+def make_imitation_loss(networks: Networks, cfg: AlgoConfig):
     """Returns loss(trainable, targets, batch, key, progress) -> (total, metrics)."""
 
     def loss(trainable: Trainable, targets: Targets, batch: Batch, key: jax.Array, progress=0.0):
@@ -29,7 +30,8 @@ def make_imitation_loss(networks: Networks):
             trainable.actor, previous_actions(batch.action), batch.obs, networks.initial_carry((batch_size,))
         )
         # Every observed step t < n has a label mu(s_t), so rows 0..n-1 carry the loss.
-        d = masked_mean(policy_divergence(networks.discrete, batch.expert_action, out)[:-1], transition_mask(batch))
+        d = policy_divergence(networks.discrete, cfg.divergence, batch.expert_action, out)
+        d = masked_mean(d[:-1], transition_mask(batch))
         return d, {"actor_loss": d, "divergence": d}
 
     return loss

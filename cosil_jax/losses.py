@@ -66,7 +66,7 @@ class Targets(NamedTuple):
 
 
 class Bonus(NamedTuple):
-    # c_t from (policy mean, log pi of the sampled action, expert action).
+    # c_t from (policy mean, log pi of the sampled action, expert action, D's form).
     continuous: Callable
     # c_t from (pi(h) probabilities, log pi(h), one-hot expert action).
     discrete: Callable
@@ -85,12 +85,12 @@ def _entropy_target(cfg: AlgoConfig, action_size: int, discrete: bool) -> float:
 
 
 ENTROPY = Bonus(
-    continuous=lambda mean, log_prob, expert: log_prob,
+    continuous=lambda mean, log_prob, expert, form: log_prob,
     discrete=lambda probs, log_probs, expert: jnp.sum(probs * log_probs, axis=-1),
     target=_entropy_target,
 )
 IMITATION = Bonus(
-    continuous=lambda mean, log_prob, expert: divergence(expert, mean),
+    continuous=lambda mean, log_prob, expert, form: divergence(expert, mean, form),
     discrete=lambda probs, log_probs, expert: cross_entropy(expert, log_probs),
     target=lambda cfg, action_size, discrete: cfg.Dbar,
 )
@@ -118,13 +118,13 @@ def twin_q_loss(q: jax.Array, y: jax.Array, mask: jax.Array) -> jax.Array:
     return jnp.sum(jax.vmap(lambda qi: masked_mean((qi - y) ** 2, mask))(q))
 
 
-def _continuous_terms(bonus: Bonus):
+def _continuous_terms(bonus: Bonus, form: str):
     """(c, min Q) per step for a tanh-Gaussian policy, with a reparameterised sample."""
 
     def terms(out, key, expert, q_of):
         mean, log_std = out
         action, log_prob = tanh_gaussian_sample(key, mean, log_std)
-        return bonus.continuous(mean, log_prob, expert), jnp.min(q_of(action), axis=0)
+        return bonus.continuous(mean, log_prob, expert, form), jnp.min(q_of(action), axis=0)
 
     return terms
 
@@ -156,7 +156,7 @@ def make_actor_critic_loss(networks: Networks, cfg: AlgoConfig, bonus: Bonus,
     """
     gamma = cfg.gamma
     c_bar = bonus.target(cfg, networks.action_size, networks.discrete)
-    terms = (_discrete_terms if networks.discrete else _continuous_terms)(bonus)
+    terms = _discrete_terms(bonus) if networks.discrete else _continuous_terms(bonus, cfg.divergence)
 
     def q_of(params, hs):
         """Twin Q at given actions, or over all actions (action None, discrete)."""
@@ -185,11 +185,12 @@ def make_actor_critic_loss(networks: Networks, cfg: AlgoConfig, bonus: Bonus,
         y = sg(batch.reward[:-1] + gamma * (1.0 - batch.terminal[:-1]) * v_next[1:])
         critic_loss = twin_q_loss(q, y, mask)
 
-        d = policy_divergence(networks.discrete, batch.expert_action, out)
+        d = policy_divergence(networks.discrete, cfg.divergence, batch.expert_action, out)
         metrics = {}
         il_loss, d_il = 0.0, None
         if networks.has_il_head:
-            d_il = policy_divergence(networks.discrete, batch.expert_action, networks.il_policy(trainable.actor, hs_pi))
+            d_il = policy_divergence(networks.discrete, cfg.divergence, batch.expert_action,
+                                     networks.il_policy(trainable.actor, hs_pi))
             il_loss = masked_mean(d_il[:-1], mask)
             metrics["il_divergence"] = il_loss
             d_il = sg(d_il)

@@ -60,7 +60,7 @@ def make_td3_loss(networks: Networks, cfg: AlgoConfig):
         metrics = {
             "critic_loss": critic_loss,
             "actor_loss": actor_loss,
-            "divergence": masked_mean(divergence(batch.expert_action, mean)[:-1], mask),
+            "divergence": masked_mean(divergence(batch.expert_action, mean, cfg.divergence)[:-1], mask),
             "q": masked_mean(q[0], mask),
         }
         return critic_loss + actor_loss, metrics

@@ -50,9 +50,11 @@ class Bumps1D(_bumps.BumpsEnv):
     """Brax-protocol Bumps-1D whose finger physics runs in MJX.
 
     Args:
-      withhold_straight_run: no reward when the agent started between the bumps and
-        pushed the right bump after a straight run of right moves, the earliest possible
-        push, which needs no information gathering (the reference's rule; default on).
+      withhold_straight_run: no reward when the agent started between the bumps (b1 < x0
+        < b2) and pushes the right bump at step number b2 - x0 exactly: a straight run
+        right, which needs no information gathering (the reference's formula, default on).
+        From x0 = b2 - 1 the first action is soft, so the earliest push comes at step 2
+        and is never withheld.
     """
 
     observation_size = 3  # (x / 14, finger class / 2, last action / 3, -1/3 at reset)
@@ -84,8 +86,8 @@ class Bumps1D(_bumps.BumpsEnv):
             "bumps": bumps,
             "finger": jnp.asarray(NEUTRAL, jnp.int32),
             "last_action": jnp.asarray(-1, jnp.int32),
-            "started_between": (bumps[0] < x) & (x < bumps[1]),
-            "straight_run": jnp.ones((), bool),  # every action so far moved right
+            # The step number whose push goes unpaid, or -1 for a start outside the bumps.
+            "withheld_step": jnp.where((bumps[0] < x) & (x < bumps[1]), bumps[1] - x, -1).astype(jnp.int32),
             "steps": jnp.zeros((), jnp.int32),
             "truncation": jnp.zeros(()),
             "success": jnp.zeros(()),
@@ -110,14 +112,13 @@ class Bumps1D(_bumps.BumpsEnv):
                            self._bump_pos(new_bumps), stiffness)
         finger = finger_class(data.qpos[1]).astype(jnp.int32)
 
-        straight_run = info["straight_run"] & (direction > 0)
-        withheld = self.withhold_straight_run & info["started_between"] & straight_run
-        paid = pushed[1] & (direction > 0) & ~withheld
         steps = info["steps"] + 1
+        withheld = self.withhold_straight_run & (steps == info["withheld_step"])
+        paid = pushed[1] & (direction > 0) & ~withheld
         terminated = jnp.any(pushed)
         truncated = (steps >= MAX_EPISODE_STEPS) & ~terminated
         info.update(
-            x=new_x, bumps=new_bumps, finger=finger, last_action=action, straight_run=straight_run,
+            x=new_x, bumps=new_bumps, finger=finger, last_action=action,
             steps=steps, truncation=truncated.astype(jnp.float32), success=paid.astype(jnp.float32),
         )
         done = (terminated | truncated).astype(jnp.float32)

@@ -2,6 +2,15 @@
 
 The car is a unit mass on a slide joint pushed by a motor (envs_mjx/assets/car_flag.xml);
 MJX integrates it. Task logic (flags, information zone, rewards, expert) is jnp.
+
+Rewards, as in the authors' environment: -0.01 at every step, the final one included, so
+a flag step pays 0.99 (green) or -1.01 (red). Two rules for the green flag:
+  reward_requires_zone=True (default, the authors'): the +1 and success come only if the
+    blue zone was visited earlier in the episode (or on this step). Green without a visit
+    ends the episode with -0.01 and success 0. The expert, which drives straight to green,
+    passes the zone only when green is on the right: it succeeds in half the episodes.
+  reward_requires_zone=False: any arrival at green pays 0.99 and succeeds (this project's
+    default before 2026-12-16; docs/RESULTS.md's older Car-Flag sections ran it).
 """
 from typing import Any
 
@@ -17,7 +26,7 @@ POWER = 0.0015  # the motor gear: acceleration per unit of action (unit mass, dt
 FLAG_POSITION = 1.0  # green and red flags sit at +1 and -1
 ZONE_CENTER, ZONE_HALF_WIDTH = 0.5, 0.2  # blue flag: the side is observable inside
 START_HALF_WIDTH = 0.2
-STEP_REWARD, GREEN_REWARD, RED_REWARD = -0.01, 1.0, -1.0
+STEP_REWARD, GREEN_BONUS, RED_PENALTY = -0.01, 1.0, -1.0  # the bonuses add to the step reward
 MAX_EPISODE_STEPS = 160
 
 
@@ -25,8 +34,8 @@ class CarFlag(Env):
     """Brax-protocol Car-Flag whose dynamics run in MJX.
 
     Args:
-      reward_requires_zone: pay +1 at the green flag only if the blue zone was visited
-        earlier in the episode (the reference's rule; SPEC leaves it off by default).
+      reward_requires_zone: pay +1 (and success) at the green flag only if the blue zone
+        was visited in the episode (the authors' rule, default); False pays any arrival.
     """
 
     observation_size = 3  # (x, v, side seen at the blue flag or 0)
@@ -35,7 +44,7 @@ class CarFlag(Env):
     discrete = False
     max_episode_steps = MAX_EPISODE_STEPS
 
-    def __init__(self, reward_requires_zone: bool = False):
+    def __init__(self, reward_requires_zone: bool = True):
         self.reward_requires_zone = bool(reward_requires_zone)
         _, self._model = load_model("car_flag.xml")
         self._data0 = mjx.make_data(self._model)
@@ -77,7 +86,7 @@ class CarFlag(Env):
         at_green = jnp.where(side > 0, x >= FLAG_POSITION, x <= -FLAG_POSITION)
         at_red = jnp.where(side > 0, x <= -FLAG_POSITION, x >= FLAG_POSITION)
         paid = at_green & (visited if self.reward_requires_zone else True)
-        reward = jnp.where(paid, GREEN_REWARD, jnp.where(at_red, RED_REWARD, STEP_REWARD))
+        reward = STEP_REWARD + jnp.where(paid, GREEN_BONUS, jnp.where(at_red, RED_PENALTY, 0.0))
         steps = info["steps"] + 1
         terminated = at_green | at_red
         truncated = (steps >= MAX_EPISODE_STEPS) & ~terminated

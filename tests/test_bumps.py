@@ -107,7 +107,9 @@ def test_1d_pushes_move_exactly_one_bump_by_one_cell(bumps1):
         (11, [ls, ls, rh], None, 0.0),  # leaning right on bump2, hard right: moves off, no push
         (8, [rh], None, 0.0),  # the first action is always soft: rides onto bump2, no push
         (0, [rs] * 8 + [rh], (4, 10), 1.0),  # from the left gap: paid
-        (6, [rs, rs, rh], (4, 10), 0.0),  # straight run from between the bumps: withheld
+        (6, [rs, rs, rh], (4, 10), 0.0),  # straight run from between: push at step 3 = b2 - x0, withheld
+        (8, [rs, rh], (4, 10), 1.0),  # x0 = b2 - 1: soft onto bump2, then pushed at step 2 != 1: paid
+        (6, [rs, rs, rs, rh], (4, 10), 1.0),  # onto bump2 and pushed from it at step 4 != 3: paid
         (6, [ls, rs, rs, rs, rh], (4, 10), 1.0),  # looked left first: paid
         (11, [ls, ls, ls, rh], (4, 10), 1.0),  # from the right gap, over bump2 and back
     ]
@@ -144,7 +146,8 @@ def test_1d_expert_pushes_the_right_bump_from_every_layout_and_start(bumps1):
                 break
         for i, (x, (a, b)) in enumerate(part):
             assert done[i] and end_bumps[i].tolist() == [a, b + 1], (x, a, b)
-            # Only a straight run right from between the bumps goes unpaid.
+            # Only the push at step b - x from between the bumps goes unpaid; from x = b - 1
+            # the expert's first move is soft, rides onto bump2, so its push comes later.
             assert end_reward[i] == (0.0 if a < x < b - 1 else 1.0), (x, a, b)
 
 

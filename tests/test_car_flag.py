@@ -70,26 +70,79 @@ def _placed(env, key, x, v, side):
     return s.replace(pipeline_state=data, info=info)
 
 
+def _visit_zone_then_place(env, step, key, x, v, side):
+    """One step inside the blue zone, then the car moved to (x, v): a later arrival counts the visit."""
+    s = step(_placed(env, key, 0.5, 0.0, side), jnp.array([0.0]))
+    assert bool(s.info["visited_zone"]) and float(s.done) == 0.0
+    return s.replace(pipeline_state=s.pipeline_state.replace(qpos=jnp.array([x]), qvel=jnp.array([v])))
+
+
 @pytest.mark.parametrize("side", [1.0, -1.0])
 def test_rewards_termination_and_expert(car_flag, side):
+    # The default rule (the authors'): green pays only after a visit to the blue zone.
     key = jax.random.PRNGKey(0)
     step = jax.jit(car_flag.step)
+    green, red = side, -side  # the flag positions, +1 or -1
     # An ordinary step: -0.01, not done.
     s = step(_placed(car_flag, key, 0.0, 0.0, side), jnp.array([1.0]))
     assert float(s.reward) == pytest.approx(-0.01) and float(s.done) == 0.0
-    # Driving onto the flag at +1: green pays +1 and succeeds, red pays -1; both end.
-    s = step(_placed(car_flag, key, 0.99, 0.07, side), jnp.array([1.0]))
+    # Green without a visit: the episode ends with the step reward only, no success.
+    s = step(_placed(car_flag, key, 0.99 * green, 0.07 * green, side), jnp.array([green]))
     assert float(s.done) == 1.0 and float(s.info["truncation"]) == 0.0
-    assert float(s.reward) == (1.0 if side > 0 else -1.0)
-    assert float(s.info["success"]) == (1.0 if side > 0 else 0.0)
-    s = step(_placed(car_flag, key, -0.99, -0.07, side), jnp.array([-1.0]))
-    assert float(s.reward) == (-1.0 if side > 0 else 1.0) and float(s.done) == 1.0
+    assert float(s.reward) == pytest.approx(-0.01) and float(s.info["success"]) == 0.0
+    # Green after a visit: 1 - 0.01 = 0.99 and success.
+    s = step(_visit_zone_then_place(car_flag, step, key, 0.99 * green, 0.07 * green, side), jnp.array([green]))
+    assert float(s.done) == 1.0 and float(s.info["truncation"]) == 0.0
+    assert float(s.reward) == pytest.approx(0.99) and float(s.info["success"]) == 1.0
+    # Red, visited or not: -1 - 0.01 = -1.01, no success, the end.
+    for placed in (_placed(car_flag, key, 0.99 * red, 0.07 * red, side),
+                   _visit_zone_then_place(car_flag, step, key, 0.99 * red, 0.07 * red, side)):
+        s = step(placed, jnp.array([red]))
+        assert float(s.reward) == pytest.approx(-1.01) and float(s.done) == 1.0 and float(s.info["success"]) == 0.0
     # State, observation and expert.
     s = _placed(car_flag, key, 0.45, 0.01, side)
     s = step(s, jnp.array([0.0]))
     np.testing.assert_allclose(s.info["privileged_state"], [0.46, 0.01, side], atol=1e-6)
     np.testing.assert_allclose(s.obs, [0.46, 0.01, side], atol=1e-6)  # inside the blue zone
     np.testing.assert_array_equal(s.info["expert_action"], [side])
+
+
+@pytest.mark.parametrize("side", [1.0, -1.0])
+def test_any_arrival_pays_without_the_zone_rule(side):
+    env = cj.make_env("car_flag", reward_requires_zone=False)
+    step = jax.jit(env.step)
+    key = jax.random.PRNGKey(0)
+    s = step(_placed(env, key, 0.99 * side, 0.07 * side, side), jnp.array([side]))  # green, never visited
+    assert float(s.done) == 1.0 and float(s.reward) == pytest.approx(0.99) and float(s.info["success"]) == 1.0
+    s = step(_placed(env, key, -0.99 * side, -0.07 * side, side), jnp.array([-side]))  # red
+    assert float(s.done) == 1.0 and float(s.reward) == pytest.approx(-1.01) and float(s.info["success"]) == 0.0
+
+
+def _expert_episodes(env, num):
+    """success, side and return of `num` expert episodes (160 steps, nothing after the end counts)."""
+    def episode(key):
+        def step(carry, _):
+            s, alive, ret = carry
+            s = env.step(s, s.info["expert_action"])
+            ret = ret + alive * s.reward
+            return (s, alive * (1.0 - s.done), ret), alive * s.info["success"]
+
+        s0 = env.reset(key)
+        (_, _, ret), success = jax.lax.scan(step, (s0, 1.0, 0.0), None, length=env.max_episode_steps)
+        return success.sum(), s0.info["side"], ret
+
+    return jax.jit(jax.vmap(episode))(jax.random.split(jax.random.PRNGKey(11), num))
+
+
+def test_expert_succeeds_in_half_the_episodes(car_flag):
+    # The expert drives straight to green: it passes the blue zone (0.3-0.7) only on its
+    # way to green at +1, so it succeeds exactly when green is on the right.
+    success, side, ret = map(np.asarray, _expert_episodes(car_flag, 1000))
+    assert abs(success.mean() - 0.5) <= 0.04
+    np.testing.assert_array_equal(success, side > 0)
+    # Without the rule every expert episode succeeds.
+    success_all, _, _ = _expert_episodes(cj.make_env("car_flag", reward_requires_zone=False), 200)
+    np.testing.assert_array_equal(np.asarray(success_all), 1.0)
 
 
 @pytest.mark.parametrize("x,seen", [(0.29, False), (0.31, True), (0.69, True), (0.71, False), (-0.5, False)])
@@ -105,20 +158,6 @@ def test_time_limit_is_a_truncation(run):
     done = np.asarray(done)
     assert done[:159].sum() == 0 and done[159] == 1.0
     np.testing.assert_allclose(np.asarray(reward), -0.01, atol=1e-7)
-
-
-def test_reward_requires_zone_option():
-    env = cj.make_env("car_flag", reward_requires_zone=True)
-    step = jax.jit(env.step)
-    s = step(_placed(env, jax.random.PRNGKey(0), 0.99, 0.07, 1.0), jnp.array([1.0]))
-    assert float(s.done) == 1.0 and float(s.reward) == pytest.approx(-0.01) and float(s.info["success"]) == 0.0
-    # After a visit to the zone the same arrival pays.
-    s = _placed(env, jax.random.PRNGKey(0), 0.5, 0.07, 1.0)
-    s = step(s, jnp.array([1.0]))
-    assert bool(s.info["visited_zone"])
-    data = s.pipeline_state.replace(qpos=jnp.array([0.99]), qvel=jnp.array([0.07]))
-    s = step(s.replace(pipeline_state=data), jnp.array([1.0]))
-    assert float(s.reward) == 1.0 and float(s.info["success"]) == 1.0
 
 
 def test_env_properties_and_registry(car_flag):

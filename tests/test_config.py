@@ -47,10 +47,20 @@ def test_overrides_and_their_parsing():
     ({"algo.policy_delay": 0}, r"algo\.policy_delay must be >= 1"),
     ({"algo.name": "td3", "env.name": "bumps_1d"}, r"td3 is defined for continuous actions only.*valid for it: advisor, bc"),
     ({"env.kwargs": {"reward_requires_zones": True}}, r"car_flag has no option 'reward_requires_zones'; valid: reward_requires_zone"),
+    ({"algo.divergence": "tanh"}, r"algo\.divergence must be one of pre_tanh, squashed, got 'tanh'"),
 ])
 def test_bad_values_name_the_key(overrides, message):
     with pytest.raises(ConfigError, match=message):
         cj.load_config("configs/car_flag/cosil.yaml", overrides)
+
+
+def test_dbar_per_reference_command_and_negative_dbar_is_valid():
+    # SPEC 2: Dbar = -te (continuous) or te (discrete) of the reference's commands.
+    expected = {"car_flag": 1.0, "bumps_1d": 1.0, "bumps_2d": 1.0, "lunarlander_p": -1.0, "lunarlander_v": -1.0}
+    for domain, dbar in expected.items():
+        cfg = cj.load_config(f"configs/{domain}/cosil.yaml")
+        assert cfg.algo.Dbar == dbar and cfg.algo.divergence == "pre_tanh", domain
+    assert cj.load_config("configs/car_flag/cosil.yaml", {"algo.Dbar": -3.0}).algo.Dbar == -3.0
 
 
 def test_missing_file_is_a_clear_error(tmp_path):

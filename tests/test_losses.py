@@ -63,9 +63,10 @@ PARAMS = {"w": 0.8, "w_il": -0.4, "log_std": -0.5, "c": [1.5, 1.2], "d": [0.7, -
 TARGET = {"c": [1.1, 1.4], "d": [0.6, 0.3]}
 
 
-def _hand(algo, batch, key, dbar=1.0, target_entropy=-1.0, per_step=False):
+def _hand(algo, batch, key, dbar=1.0, target_entropy=-1.0, per_step=False, form="pre_tanh"):
     """SPEC 2 in plain numpy for the stub networks: the critic loss, and the actor and
-    alpha losses (their mean, or with per_step their terms for t < n)."""
+    alpha losses (their mean, or with per_step their terms for t < n). D is taken on the
+    pre-tanh mean, or on tanh(mean) with form="squashed"."""
     o = np.asarray(batch.obs)[:, 0, 0].astype(np.float64)
     a = np.asarray(batch.action)[:, 0, 0]
     r, d = np.asarray(batch.reward)[:, 0], np.asarray(batch.terminal)[:, 0]
@@ -83,7 +84,7 @@ def _hand(algo, batch, key, dbar=1.0, target_entropy=-1.0, per_step=False):
 
     a_pi, logp_pi = sample(eps_pi)
     a_next, logp_next = sample(eps_next)
-    divergence = (mu - np.tanh(mean)) ** 2
+    divergence = (mu - (mean if form == "pre_tanh" else np.tanh(mean))) ** 2
     c_pi, c_next = (divergence, divergence) if algo == "cosil" else (logp_pi, logp_next)
     c_bar = dbar if algo == "cosil" else -target_entropy
 
@@ -102,8 +103,8 @@ def _hand(algo, batch, key, dbar=1.0, target_entropy=-1.0, per_step=False):
     return critic, float(np.mean(actor)), float(np.mean(alpha))
 
 
-def _loss(algo):
-    cfg = AlgoConfig(name=algo, gamma=GAMMA, Dbar=1.0)
+def _loss(algo, form="pre_tanh"):
+    cfg = AlgoConfig(name=algo, gamma=GAMMA, Dbar=1.0, divergence=form)
     return ALGORITHMS[algo].make_loss(StubNetworks(), cfg)
 
 
@@ -112,11 +113,12 @@ def _trainable():
     return Trainable(actor=p, critic=p, log_alpha=jnp.log(jnp.float32(ALPHA)))
 
 
-@pytest.mark.parametrize("algo", ["cosil", "sac"])
-def test_loss_values_match_hand_computation(algo):
+@pytest.mark.parametrize("algo,form", [("cosil", "pre_tanh"), ("cosil", "squashed"), ("sac", "pre_tanh")])
+def test_loss_values_match_hand_computation(algo, form):
     key, batch = jax.random.PRNGKey(7), _batch()
-    total, metrics = jax.jit(_loss(algo))(_trainable(), Targets(None, jax.tree.map(jnp.asarray, TARGET)), batch, key)
-    critic, actor, alpha = _hand(algo, batch, key)
+    loss = jax.jit(_loss(algo, form))
+    total, metrics = loss(_trainable(), Targets(None, jax.tree.map(jnp.asarray, TARGET)), batch, key)
+    critic, actor, alpha = _hand(algo, batch, key, form=form)
     assert float(metrics["critic_loss"]) == pytest.approx(critic, rel=1e-5)
     assert float(metrics["actor_loss"]) == pytest.approx(actor, rel=1e-5)
     assert float(total) == pytest.approx(critic + actor + alpha, rel=1e-5)
@@ -152,14 +154,14 @@ def test_cosil_target_penalises_divergence():
     # the policy lowers y, which shows as the fitted Q values exceeding y (positive dL/dQ).
     loss = _loss("cosil")
     key, target = jax.random.PRNGKey(1), Targets(None, jax.tree.map(jnp.asarray, TARGET))
-    tanh_mean_1 = math.tanh(PARAMS["w"] * -0.6)
+    mean_1 = PARAMS["w"] * -0.6  # D(mu, pi(h_1)) = (mu - mean_1)^2, pre-tanh
 
     def y_shift(mu1):
         b = _batch(expert=(0.0, mu1, 0.0, 0.0))._replace(length=jnp.array([1], jnp.int32))
         g = jax.grad(lambda tr: loss(tr, target, b, key)[1]["critic_loss"])(_trainable())
         return float(g.critic["c"][0])  # d/dc_1 of (Q_1 - y)^2 = 2 (Q_1 - y) o_0
 
-    near, far = y_shift(tanh_mean_1), y_shift(tanh_mean_1 + 1.5)
+    near, far = y_shift(mean_1), y_shift(mean_1 + 1.5)
     assert far > near  # y fell, so Q - y rose
 
 

@@ -47,10 +47,14 @@ def _obs_mu():
     return np.asarray(b.obs)[:n, 0, 0].astype(np.float64), np.asarray(b.expert_action)[:n, 0, 0]
 
 
-def _divergence(w):
-    """Continuous D_t = (mu_t - tanh(w o_t))^2 for t < n."""
+FORMS = ["pre_tanh", "squashed"]
+
+
+def _divergence(w, form):
+    """Continuous D_t for t < n: (mu_t - w o_t)^2 pre-tanh, (mu_t - tanh(w o_t))^2 squashed."""
     o, mu = _obs_mu()
-    return (mu - np.tanh(w * o)) ** 2
+    mean = w * o
+    return (mu - (mean if form == "pre_tanh" else np.tanh(mean))) ** 2
 
 
 def _cross_entropy(w):
@@ -63,10 +67,11 @@ def _cross_entropy(w):
     return -log_pi[np.arange(n), mu]
 
 
+@pytest.mark.parametrize("form", FORMS)
 @pytest.mark.parametrize("algo", ["bc", "dagger"])
-def test_bc_is_the_coil_objective(algo):
-    total, metrics, grads = _run(algo, cont.StubNetworks(), _params(cont))
-    assert total == pytest.approx(float(np.mean(_divergence(cont.PARAMS["w"]))), rel=1e-5)
+def test_bc_is_the_coil_objective(algo, form):
+    total, metrics, grads = _run(algo, cont.StubNetworks(), _params(cont), divergence=form)
+    assert total == pytest.approx(float(np.mean(_divergence(cont.PARAMS["w"], form))), rel=1e-5)
     assert "critic_loss" not in metrics
     # No critic, no alpha: their gradients are exactly zero.
     assert all(g == 0 for g in jax.tree.leaves(grads.critic)) and float(grads.log_alpha) == 0
@@ -74,31 +79,36 @@ def test_bc_is_the_coil_objective(algo):
     assert total_d == pytest.approx(float(np.mean(_cross_entropy(disc.PARAMS["w"]))), rel=1e-5)
 
 
-def test_bc_sac_mixes_bc_and_the_sac_actor_loss():
+@pytest.mark.parametrize("form", FORMS)
+def test_bc_sac_mixes_bc_and_the_sac_actor_loss(form):
     w_bc = 0.3
-    _, metrics, _ = _run("bc_sac", cont.StubNetworks(), _params(cont), w_bc=w_bc)
+    _, metrics, _ = _run("bc_sac", cont.StubNetworks(), _params(cont), w_bc=w_bc, divergence=form)
     critic, sac_actor, _ = cont._hand("sac", cont._batch(), KEY)
-    bc = float(np.mean(_divergence(cont.PARAMS["w"])))
+    bc = float(np.mean(_divergence(cont.PARAMS["w"], form)))
     assert metrics["actor_loss"] == pytest.approx(w_bc * bc + (1 - w_bc) * sac_actor, rel=1e-5)
     assert metrics["critic_loss"] == pytest.approx(critic, rel=1e-5)
 
 
+@pytest.mark.parametrize("form", FORMS)
 @pytest.mark.parametrize("progress,in_bc", [(0.05, True), (0.5, False)])
-def test_bc2sac_switches_at_p_bc_and_freezes_alpha_during_bc(progress, in_bc):
-    _, metrics, grads = _run("bc2sac", cont.StubNetworks(), _params(cont), progress=progress, p_bc=0.1)
+def test_bc2sac_switches_at_p_bc_and_freezes_alpha_during_bc(progress, in_bc, form):
+    _, metrics, grads = _run("bc2sac", cont.StubNetworks(), _params(cont), progress=progress, p_bc=0.1,
+                             divergence=form)
     critic, sac_actor, sac_alpha = cont._hand("sac", cont._batch(), KEY)
-    bc = float(np.mean(_divergence(cont.PARAMS["w"])))
+    bc = float(np.mean(_divergence(cont.PARAMS["w"], form)))
     assert metrics["actor_loss"] == pytest.approx(bc if in_bc else sac_actor, rel=1e-5)
     assert metrics["critic_loss"] == pytest.approx(critic, rel=1e-5)  # the critic learns in both phases
     assert float(grads.log_alpha) == (0.0 if in_bc else pytest.approx(sac_alpha, rel=1e-5))
 
 
-def test_advisor_weights_each_step_by_the_imitation_head():
+@pytest.mark.parametrize("form", FORMS)
+def test_advisor_weights_each_step_by_the_imitation_head(form):
     a_adv = 4.0
-    _, metrics, grads = _run("advisor", cont.StubNetworks(has_il_head=True), _params(cont), advisor_alpha=a_adv)
+    _, metrics, grads = _run("advisor", cont.StubNetworks(has_il_head=True), _params(cont), advisor_alpha=a_adv,
+                             divergence=form)
     _, sac_steps, _ = cont._hand("sac", cont._batch(), KEY, per_step=True)
-    d = _divergence(cont.PARAMS["w"])
-    d_il = _divergence(cont.PARAMS["w_il"])
+    d = _divergence(cont.PARAMS["w"], form)
+    d_il = _divergence(cont.PARAMS["w_il"], form)
     w = np.exp(-a_adv * d_il)
     assert metrics["actor_loss"] == pytest.approx(float(np.mean(w * d + (1 - w) * sac_steps)), rel=1e-5)
     assert metrics["il_divergence"] == pytest.approx(float(np.mean(d_il)), rel=1e-5)
@@ -109,10 +119,14 @@ def test_advisor_weights_each_step_by_the_imitation_head():
     assert float(grads.log_alpha) == pytest.approx(want_alpha, rel=1e-5)
     assert want_alpha != pytest.approx(float(np.mean(sac_alpha_steps)), rel=1e-3)  # the weighting matters here
     # pi_IL learns from the imitation loss alone (w is a stop-gradient):
-    # d/dw_il mean (mu - tanh(w_il o))^2 = mean -2 (mu - tanh) (1 - tanh^2) o.
+    # d/dw_il mean (mu - w_il o)^2 = mean -2 (mu - w_il o) o pre-tanh, and
+    # d/dw_il mean (mu - tanh(w_il o))^2 = mean -2 (mu - tanh) (1 - tanh^2) o squashed.
     o, mu = _obs_mu()
-    tanh = np.tanh(cont.PARAMS["w_il"] * o)
-    want = float(np.mean(-2 * (mu - tanh) * (1 - tanh**2) * o))
+    m = cont.PARAMS["w_il"] * o
+    if form == "pre_tanh":
+        want = float(np.mean(-2 * (mu - m) * o))
+    else:
+        want = float(np.mean(-2 * (mu - np.tanh(m)) * (1 - np.tanh(m) ** 2) * o))
     assert float(grads.actor["w_il"]) == pytest.approx(want, rel=1e-5)
 
 

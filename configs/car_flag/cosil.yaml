@@ -18,7 +18,9 @@ algo:
   tau: 0.005
   init_alpha: 1.0
   autotune_alpha: true
-  Dbar: 1.0
+  # D on the pre-tanh mean, (mu(s) - m(h))^2, as the reference; `squashed` takes tanh(m).
+  divergence: pre_tanh
+  Dbar: 1.0  # the reference's target_entropy -1.0 (SPEC 2): alpha falls while D < 1
 train:
   total_env_steps: 160000
   num_envs: 1
