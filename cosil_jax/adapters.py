@@ -8,6 +8,8 @@ an expert function make a cosil-jax env.
 The base env's observation is the privileged state s; the agent sees observe(s), and
 mu(s) = expert(s) is the expert's action (an int32 index for discrete actions). The
 adapter also carries the episode's step count and truncates at max_episode_steps.
+
+Layer: pieces.
 """
 from typing import Callable, Optional
 

@@ -10,6 +10,8 @@ switches that tell them apart. The training loop never branches on the name.
   advisor  w D + (1 - w) L_SAC with w = exp(-alpha_adv D(mu, pi_IL)) from an auxiliary
            imitation-only head pi_IL (appendix eq. 8-9), off-policy on SAC
   td3      recurrent TD3 (continuous actions only)
+
+Layer: assembly.
 """
 from typing import Callable, NamedTuple
 

@@ -13,6 +13,8 @@ nested) into a leading batch axis of the same operation, so one step of all envs
 all seeds is one host call, which the pool (envs_py/pool.py) spreads over its worker
 processes. Handles only name instances; they never enter the numbers, so a seed gives
 the same results alone or in a sweep.
+
+Layer: pieces.
 """
 from typing import Callable
 

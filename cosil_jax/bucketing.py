@@ -8,6 +8,8 @@ result equals the fully padded update (padding is masked), only cheaper.
 `lax.switch` under `vmap` with a per-seed index would run every branch and select, so
 a custom batching rule picks one branch for all seeds: the one that fits the longest
 episode in any seed's batch.
+
+Layer: pieces.
 """
 from functools import partial
 from typing import Callable, Sequence

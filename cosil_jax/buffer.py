@@ -4,13 +4,15 @@ Each running env owns a slot; step t writes row t (o_t, s_t, mu_t, a_t, r_t, d_t
 row t+1 (o_{t+1}, s_{t+1}, mu_{t+1}), so a finished episode of n transitions holds n+1
 observations. A slot's `length` is 0 until its episode finishes, so unfinished or
 recycled slots are never sampled; rows past `length` are stale and masked by users.
+
+Layer: pieces.
 """
 from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
 
-from cosil_jax.losses import Batch
+from cosil_jax.batch import Batch
 
 
 class EpisodeBuffer(NamedTuple):

@@ -3,6 +3,8 @@
 
 Orbax writes each step into a temporary directory and renames it when complete, so an
 interrupted save never replaces the last readable checkpoint.
+
+Layer: pieces.
 """
 import logging
 from pathlib import Path
@@ -20,21 +22,22 @@ logging.getLogger("absl").addFilter(
 )
 
 
-def _manager(directory: Path, read_only: bool = False) -> ocp.CheckpointManager:
+def _manager(directory: Path, read_only: bool = False, keep=None) -> ocp.CheckpointManager:
     # A reader keeps and saves nothing; saying so avoids orbax's warnings that it overrode
     # max_to_keep and save_interval_steps for a read-only manager.
     options = ocp.CheckpointManagerOptions(
-        max_to_keep=None if read_only else 2, save_interval_steps=0 if read_only else 1,
+        max_to_keep=None if read_only else keep, save_interval_steps=0 if read_only else 1,
         enable_async_checkpointing=False, read_only=read_only, create=not read_only,
     )
     return ocp.CheckpointManager(Path(directory).absolute(), options=options)
 
 
 class CheckpointWriter:
-    """Saves numbered checkpoints of one seed's tree (params, or a TrainState) into `directory`."""
+    """Saves numbered checkpoints of one seed's tree (params, or a TrainState) into
+    `directory`, keeping the last `keep` of them (None: all)."""
 
-    def __init__(self, directory: Path):
-        self._manager = _manager(directory)
+    def __init__(self, directory: Path, keep=None):
+        self._manager = _manager(directory, keep=keep)
 
     def save(self, step: int, tree) -> None:
         # Orbax refuses zero-size arrays (an MJX state has some); `restore` recreates them.

@@ -1,5 +1,8 @@
 """The `cosil` command line: train a config over seeds, resume an unfinished run, compare
-algorithms on a domain, evaluate a finished run."""
+algorithms on a domain, evaluate a finished run.
+
+Layer: tools.
+"""
 import argparse
 import json
 import signal

@@ -4,6 +4,8 @@ A run directory (written by `cosil train` or `cosil compare`) holds run.json (th
 seed_<i>/metrics.csv (one row per evaluation) and, once finished, summary.json (wall
 time). Tables report the final evaluation over seeds (mean and std); figures draw the
 mean over seeds with a band of +-1 std, as the paper's figures do.
+
+Layer: tools.
 """
 import csv
 import json

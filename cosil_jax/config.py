@@ -1,11 +1,14 @@
-"""Typed run configuration, loaded from YAML and validated before anything is built.
+"""Typed run configuration: the dataclasses, and YAML read into them.
 
 A config has four sections (env, network, algo, train) plus the seed. Every key is a
-dataclass field with a type; unknown keys, wrong types and impossible sizes raise a
-ConfigError that names the key and what would be valid.
+dataclass field with a type; unknown keys and wrong types raise a ConfigError that names
+the key and what would be valid. Checks that need the registries above (env and
+algorithm names, sizes against an env) live in cosil_jax/validate.py, whose
+`load_config` is the one users call; `read_config` here only parses.
+
+Layer: types.
 """
 import dataclasses
-import math
 import types
 import typing
 from pathlib import Path
@@ -116,9 +119,10 @@ def _plain(value):
     return value
 
 
-def load_config(path: Union[str, Path, None] = None, overrides: Optional[Mapping[str, Any]] = None) -> Config:
-    """Reads a YAML config (or the defaults when path is None), applies dotted overrides
-    such as {"train.total_env_steps": 20000}, and validates the result."""
+def read_config(path: Union[str, Path, None] = None, overrides: Optional[Mapping[str, Any]] = None) -> Config:
+    """Reads a YAML config (or the defaults when path is None) and applies dotted overrides
+    such as {"train.total_env_steps": 20000}; types are checked, names and sizes are not
+    (cosil_jax.validate.load_config does both)."""
     raw: dict = {}
     if path is not None:
         path = Path(path)
@@ -129,9 +133,7 @@ def load_config(path: Union[str, Path, None] = None, overrides: Optional[Mapping
             raise ConfigError(f"{path}: the top level must be a mapping of sections")
     for dotted, value in (overrides or {}).items():
         _set_dotted(raw, dotted, value)
-    cfg = _build(Config, raw, prefix="")
-    validate(cfg)
-    return cfg
+    return _build(Config, raw, prefix="")
 
 
 def parse_override(text: str) -> tuple[str, Any]:
@@ -205,94 +207,3 @@ def _coerce(key: str, value: Any, hint) -> Any:
             raise ConfigError(f"{key} must be a {hint.__name__}, got {value!r}")
         return value
     raise TypeError(f"config field {key} has an unsupported type {hint}")
-
-
-def _require(ok: bool, message: str) -> None:
-    if not ok:
-        raise ConfigError(message)
-
-
-def validate(cfg: Config) -> None:
-    """Checks names against the registries and sizes against each other."""
-    from cosil_jax.algorithms import ALGORITHMS
-    from cosil_jax.buffer import capacity_for, min_capacity
-    from cosil_jax.envs import env_options, env_spec
-
-    try:
-        spec = env_spec(cfg.env.name)
-    except ValueError as error:
-        raise ConfigError(f"env.name: {error}") from None
-    options = env_options(cfg.env.name)
-    for key in cfg.env.kwargs:
-        _require(key in options, f"env.kwargs: {cfg.env.name} has no option {key!r}; valid: {', '.join(options) or 'none'}")
-    _require(
-        cfg.algo.name in ALGORITHMS,
-        f"algo.name: unknown algorithm {cfg.algo.name!r}; valid: {', '.join(sorted(ALGORITHMS))}",
-    )
-    _require(cfg.network.rnn in ("gru", "lstm", "none"),
-             f"network.rnn must be 'gru', 'lstm' or 'none', got {cfg.network.rnn!r}")
-    from cosil_jax.precision import MATMUL_DTYPES
-
-    _require(
-        cfg.network.matmul_dtype in MATMUL_DTYPES,
-        f"network.matmul_dtype must be one of {', '.join(MATMUL_DTYPES)}, got {cfg.network.matmul_dtype!r}",
-    )
-    for key in ("rnn_size", "obs_embed", "action_embed"):
-        _require(getattr(cfg.network, key) > 0, f"network.{key} must be positive")
-    _require(all(s > 0 for s in cfg.network.head_sizes), "network.head_sizes must be positive")
-    a = cfg.algo
-    _require(0.0 <= a.gamma <= 1.0, f"algo.gamma must be in [0, 1], got {a.gamma}")
-    _require(0.0 < a.tau <= 1.0, f"algo.tau must be in (0, 1], got {a.tau}")
-    for key in ("actor_lr", "critic_lr", "alpha_lr", "init_alpha"):
-        _require(getattr(a, key) > 0, f"algo.{key} must be positive, got {getattr(a, key)}")
-    from cosil_jax.divergence import CONTINUOUS_FORMS
-
-    _require(a.divergence in CONTINUOUS_FORMS,
-             f"algo.divergence must be one of {', '.join(CONTINUOUS_FORMS)}, got {a.divergence!r}")
-    for key in ("p_bc", "w_bc"):
-        _require(0.0 <= getattr(a, key) <= 1.0, f"algo.{key} must be in [0, 1], got {getattr(a, key)}")
-    _require(0.0 < a.dagger_decay_fraction <= 1.0,
-             f"algo.dagger_decay_fraction must be in (0, 1], got {a.dagger_decay_fraction}")
-    for key in ("advisor_alpha", "exploration_noise", "target_noise", "target_noise_clip"):
-        _require(getattr(a, key) >= 0, f"algo.{key} must be >= 0, got {getattr(a, key)}")
-    _require(a.policy_delay >= 1, f"algo.policy_delay must be >= 1, got {a.policy_delay}")
-    algorithm = ALGORITHMS[a.name]
-    _require(algorithm.discrete or not spec.discrete,
-             f"algo.name: {a.name} is defined for continuous actions only, and {cfg.env.name} is discrete; "
-             f"valid for it: {', '.join(sorted(n for n, al in ALGORITHMS.items() if al.discrete))}")
-    t = cfg.train
-    for key in ("total_env_steps", "num_envs", "steps_per_iteration", "batch_size", "eval_every",
-                "num_eval_episodes", "length_buckets", "buffer_size"):
-        _require(getattr(t, key) > 0, f"train.{key} must be positive, got {getattr(t, key)}")
-    _require(t.sample in ("episodes", "transitions"),
-             f"train.sample must be 'episodes' or 'transitions', got {t.sample!r}")
-    _require(t.sample == "episodes" or cfg.network.rnn == "none",
-             f"train.sample: transitions carry no history, so they need network.rnn: none "
-             f"(got {cfg.network.rnn!r}); a recurrent network samples episodes")
-    _require(t.random_init_episodes >= 1, "train.random_init_episodes must be >= 1 (updates need stored episodes)")
-    _require(t.updates_per_step > 0, f"train.updates_per_step must be positive, got {t.updates_per_step}")
-    per_iter = cfg.env_steps_per_iteration()
-    updates = t.updates_per_step * per_iter
-    _require(
-        math.isclose(updates, round(updates)) and round(updates) >= 1,
-        f"train.updates_per_step * num_envs * steps_per_iteration must be a whole number >= 1, "
-        f"got {t.updates_per_step} * {t.num_envs} * {t.steps_per_iteration} = {updates:g}",
-    )
-    _require(
-        t.eval_every % per_iter == 0,
-        f"train.eval_every ({t.eval_every}) must be a multiple of num_envs * steps_per_iteration ({per_iter})",
-    )
-    _require(
-        t.total_env_steps % t.eval_every == 0,
-        f"train.total_env_steps ({t.total_env_steps}) must be a multiple of train.eval_every ({t.eval_every})",
-    )
-    _require(
-        t.length_buckets <= spec.max_episode_steps + 1,
-        f"train.length_buckets must be at most max_episode_steps + 1 = {spec.max_episode_steps + 1}",
-    )
-    capacity, least = capacity_for(t.buffer_size, spec.max_episode_steps), min_capacity(t.num_envs)
-    _require(
-        capacity >= least,
-        f"train.buffer_size ({t.buffer_size}) holds {capacity} episodes of {spec.max_episode_steps} steps; "
-        f"it must hold at least 2 x num_envs ({least})",
-    )

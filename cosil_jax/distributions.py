@@ -1,5 +1,8 @@
 """Policy distributions as plain functions: the tanh-squashed Gaussian of SAC, of
-(mean, log_std), and the categorical policy of discrete actions, of logits."""
+(mean, log_std), and the categorical policy of discrete actions, of logits.
+
+Layer: pieces.
+"""
 import jax
 import jax.numpy as jnp
 

@@ -9,6 +9,8 @@ Continuous actions have two forms (`algo.divergence`):
             m = +-1, an action of tanh(1) = 0.76, and D is unbounded above.
   squashed  (mu(s) - tanh(m(h)))^2, the distance in action space, bounded by 4.
 The log-std never enters D. Discrete actions have one form, the cross entropy.
+
+Layer: pieces.
 """
 import jax
 import jax.numpy as jnp

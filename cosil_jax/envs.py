@@ -5,10 +5,15 @@ Every environment exposes, besides reset/step, the sizes the networks need and, 
 Domains register as "module:Class" (imported lazily, so that one domain's dependencies
 (MJX, Box2D, pybullet) are only needed when that domain is used); users add their own
 with `register_env(name, factory)` (cosil_jax/adapters.py builds such envs).
+
+Layer: assembly.
 """
 import importlib
 import inspect
 from typing import Any, Callable, Optional, Union
+
+from cosil_jax.adapters import FullyObserved, TimeLimitTerminal
+from cosil_jax.state_expert import expert_digest
 
 _REGISTRY: dict[str, Union[str, Callable]] = {
     "car_flag": "envs_mjx.car_flag:CarFlag",
@@ -61,8 +66,6 @@ def saved_expert_digest(env_cfg) -> Optional[str]:
 
     Found without building the env: a domain with a saved expert names its directory
     through a class-level `saved_expert_dir(**env options)`."""
-    from cosil_jax.state_expert import expert_digest
-
     locate = getattr(_entry(env_cfg.name), "saved_expert_dir", None)
     directory = locate(**env_cfg.kwargs) if locate is not None else None
     return expert_digest(directory) if directory is not None else None
@@ -84,8 +87,6 @@ def env_from_config(env_cfg):
     """The env of a config's env section; observe_state exposes the privileged state as
     the observation (Markovian agents such as the state expert), time_limit_terminal
     ends the task at the time limit (cosil_jax/adapters.py TimeLimitTerminal)."""
-    from cosil_jax.adapters import FullyObserved, TimeLimitTerminal
-
     env = make_env(env_cfg.name, **env_cfg.kwargs)
     if env_cfg.observe_state:
         env = FullyObserved(env)

@@ -4,6 +4,8 @@ A behaviour is explore(networks, cfg, key, out, expert_action, progress) -> env 
 (an int32 index when discrete), from the policy head's output `out` for one step of
 every env, the expert's action mu(s) for the same step, and the fraction of the run's
 env steps taken so far.
+
+Layer: pieces.
 """
 import jax
 import jax.numpy as jnp

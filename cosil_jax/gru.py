@@ -9,6 +9,8 @@ gradient is one large matmul over all steps after the loop.
 Gate layout (PyTorch's): r = sig(x_r + h W_r + b_r), z = sig(x_z + h W_z + b_z),
 n = tanh(x_n + r * (h W_n + b_n)), h' = (1 - z) n + z h. The input projection
 x = W_x o + b_x is computed outside, for all steps in one matmul.
+
+Layer: pieces.
 """
 import functools
 

@@ -5,13 +5,15 @@
 with the same D as COSIL (the squared error of the pre-tanh mean, or of the action with
 algo.divergence: squashed, for continuous actions; cross entropy for discrete). There is no critic and no alpha; BC and DAgger differ only in
 who acts while the buffer fills (cosil_jax/exploration.py).
+
+Layer: losses.
 """
 import jax
 
 from cosil_jax.config import AlgoConfig
 from cosil_jax.divergence import policy_divergence
+from cosil_jax.batch import Batch
 from cosil_jax.losses import (
-    Batch,
     Targets,
     Trainable,
     masked_mean,

@@ -4,6 +4,8 @@ The algorithm (cosil_jax/algorithms.py) supplies the loss; the update is the sam
 all of them. Critics step every update; the actor and the targets step every
 policy_delay updates (TD3's delay; 1 for the others). The actor's gradient sees the
 critic of before this update's critic step, since one forward pass serves both.
+
+Layer: assembly.
 """
 from typing import Callable, NamedTuple
 

@@ -25,6 +25,8 @@ out of alpha's reach) and alpha would grow without bound (docs/RESULTS.md, Bumps
 One forward pass of each recurrent encoder serves every term: the actor's pass gives
 pi(h_t) for the actor loss and pi(h_{t+1}) for the target; the critic's pass gives
 Q(h_t, a_t) and, with its parameters held fixed, Q(h_t, a~_t) for the actor loss.
+
+Layer: losses.
 """
 import math
 from typing import Callable, NamedTuple, Optional
@@ -32,24 +34,13 @@ from typing import Callable, NamedTuple, Optional
 import jax
 import jax.numpy as jnp
 
+from cosil_jax.batch import Batch
 from cosil_jax.config import AlgoConfig
 from cosil_jax.distributions import tanh_gaussian_sample
 from cosil_jax.divergence import cross_entropy, divergence, policy_divergence
 from cosil_jax.networks import Networks
 
 sg = jax.lax.stop_gradient
-
-
-class Batch(NamedTuple):
-    """B sampled episodes: time-major [T+1, B, ...] in the losses, except `length` ([B])."""
-
-    obs: jax.Array  # [T+1, B, O]
-    state: jax.Array  # [T+1, B, S]; privileged state s_t
-    action: jax.Array  # [T+1, B, A]; a_t, the last row is padding
-    reward: jax.Array  # [T+1, B]
-    terminal: jax.Array  # [T+1, B]; true termination, not time-out
-    expert_action: jax.Array  # [T+1, B, A]; mu(s_t)
-    length: jax.Array  # [B]; n, the number of transitions
 
 
 class Trainable(NamedTuple):

@@ -2,6 +2,8 @@
 
 Sequences are time-major, [T, B, ...]. The actor and the critic each own a recurrent
 encoder whose input at step t is (previous action, current observation).
+
+Layer: pieces.
 """
 import math
 from typing import Any, NamedTuple, Optional, Sequence

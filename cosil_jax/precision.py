@@ -6,6 +6,8 @@ recurrent state stay float32. On CPUs with AMX or AVX512-BF16 units XLA runs suc
 products 2.5-4.5x faster than float32 ones (benchmarks/throughput.py). Autodiff of a
 cast-then-dot would run the backward products in float32, so the backward pass here is
 written out: both gradient products take bfloat16 operands too.
+
+Layer: pieces.
 """
 import functools
 

@@ -7,6 +7,8 @@ TrainState to seed_<i>/resume (step: evaluation index; `cosil resume` continues 
 there). Both are written by a background thread so that the callback (and training)
 never waits on disk; `close()` drains it, on every exit path. metrics.csv rows carry
 wall_seconds, the run's elapsed time (summed over resumed segments).
+
+Layer: tools.
 """
 import csv
 import logging
@@ -76,8 +78,10 @@ class RunReporter:
         self.error = None
         self._bar = tqdm(total=total_env_steps, initial=resumed_at_steps, unit="step", disable=not show_progress,
                          dynamic_ncols=True, desc="env steps")
+        # Every evaluation's params are kept (a few MB per run: they show how a policy
+        # changed); of the whole training states (tens of MB each) only the last two.
         self._writers = [CheckpointWriter(self.seed_dir(i) / "checkpoints") for i in range(len(seeds))]
-        self._resume_writers = [CheckpointWriter(self.seed_dir(i) / "resume") for i in range(len(seeds))]
+        self._resume_writers = [CheckpointWriter(self.seed_dir(i) / "resume", keep=2) for i in range(len(seeds))]
         self._queue: "queue.Queue" = queue.Queue()
         self._thread = threading.Thread(target=self._write_checkpoints, daemon=True)
         self._thread.start()

@@ -6,6 +6,8 @@ and with params checkpoints or metrics rows written after the last state every s
 saved. Resuming continues from that common evaluation k, and first removes what was
 written after it (metrics rows, params checkpoints and states of later evaluations):
 the resumed run writes them again, identically for envs inside XLA (cosil_jax/train.py).
+
+Layer: tools.
 """
 import csv
 import json
@@ -17,7 +19,11 @@ import jax
 import numpy as np
 
 from cosil_jax import checkpoint
-from cosil_jax.config import Config, ConfigError, load_config
+from cosil_jax.algorithms import get_algorithm
+from cosil_jax.config import Config, ConfigError
+from cosil_jax.envs import saved_expert_digest
+from cosil_jax.train import train_state_template
+from cosil_jax.validate import load_config
 
 
 class ResumePoint(NamedTuple):
@@ -49,18 +55,12 @@ def expert_digest_of_run(cfg: Config) -> Optional[str]:
     """The digest of the saved state expert that a run of cfg learns from, which run.json
     records: None where the env's expert is code or absent, or where the algorithm never
     reads mu(s) (SAC, TD3), whose results no expert changes."""
-    from cosil_jax.algorithms import get_algorithm
-    from cosil_jax.envs import saved_expert_digest
-
     return saved_expert_digest(cfg.env) if get_algorithm(cfg.algo.name).uses_expert else None
 
 
 def check_expert(run_dir: Path, cfg: Config) -> None:
     """Refuses a run whose run.json records another saved state expert than the one cfg's
     env loads now: continuing it would train one run with two experts."""
-    from cosil_jax.algorithms import get_algorithm
-    from cosil_jax.envs import saved_expert_digest
-
     recorded = json.loads((Path(run_dir) / "run.json").read_text()).get("expert_sha256")
     # No saved expert read, a run written before the digest was kept, or an algorithm
     # that never reads mu(s): its results no expert changes, whatever run.json says.
@@ -75,8 +75,6 @@ def check_expert(run_dir: Path, cfg: Config) -> None:
 
 def prepare(run_dir: Path) -> ResumePoint:
     """The point to continue run_dir from, after trimming what was written past it."""
-    from cosil_jax.train import train_state_template
-
     run_dir = Path(run_dir)
     if not (run_dir / "config.yaml").is_file() or not (run_dir / "run.json").is_file():
         raise ConfigError(f"{run_dir} is not a run directory (it lacks config.yaml or run.json)")

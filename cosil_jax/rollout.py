@@ -2,6 +2,8 @@
 
 The policy carries its RNN state across steps; at an episode's end the env is reset in
 place (its terminal observation is stored first) and the RNN state is zeroed.
+
+Layer: assembly.
 """
 from typing import Any, Callable, NamedTuple
 

@@ -4,6 +4,8 @@ loaded as a JAX function of the privileged state for use inside the jitted loop.
 An expert directory holds the training config (config.yaml) and an orbax checkpoint of
 the actor (checkpoints/<step>/). Experts that ship with the package live under
 cosil_jax/experts/<name>/ and are found with importlib.resources.
+
+Layer: pieces.
 """
 import hashlib
 from importlib import resources
@@ -15,7 +17,9 @@ import jax.numpy as jnp
 import yaml
 
 from cosil_jax import checkpoint
+from cosil_jax.config import read_config
 from cosil_jax.exploration import policy_mode
+from cosil_jax.networks import make_networks
 
 
 def packaged_expert_dir(name: str) -> Path:
@@ -48,7 +52,7 @@ def save_expert(directory: Path, cfg, actor_params, step: int) -> Path:
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
     (directory / "config.yaml").write_text(yaml.safe_dump(cfg.to_dict(), sort_keys=False))
-    writer = checkpoint.CheckpointWriter(directory / "checkpoints")
+    writer = checkpoint.CheckpointWriter(directory / "checkpoints", keep=1)  # an expert is one policy
     writer.save(step, actor_params)
     writer.close()
     return directory
@@ -56,11 +60,10 @@ def save_expert(directory: Path, cfg, actor_params, step: int) -> Path:
 
 def load_expert(directory: Path, state_size: int, action_size: int, discrete: bool = False) -> Callable:
     """mu(s): the deterministic action of the saved Markovian actor, for one state [S]."""
-    from cosil_jax.config import load_config
-    from cosil_jax.networks import make_networks
-
     directory = _expert_dir(directory)
-    cfg = load_config(directory / "config.yaml")
+    # Only the network section is used, so the saved config is read, not validated
+    # against the registries (which sit above this module and would import it).
+    cfg = read_config(directory / "config.yaml")
     if cfg.network.rnn != "none":
         raise ValueError(f"{directory}: a state expert must be Markovian (network.rnn: none), got {cfg.network.rnn!r}")
     networks = make_networks(cfg.network, state_size, action_size, discrete)

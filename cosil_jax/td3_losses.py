@@ -8,6 +8,8 @@ applied by the learner, cosil_jax/learner.py).
 
 The policy head is the tanh-Gaussian head of SAC with its log_std unused, so that TD3
 shares the networks, the buffer and the evaluation of every other algorithm.
+
+Layer: losses.
 """
 import jax
 import jax.numpy as jnp
@@ -15,8 +17,8 @@ import jax.numpy as jnp
 from cosil_jax.config import AlgoConfig
 from cosil_jax.distributions import tanh_gaussian_mode
 from cosil_jax.divergence import divergence
+from cosil_jax.batch import Batch
 from cosil_jax.losses import (
-    Batch,
     Targets,
     Trainable,
     masked_mean,

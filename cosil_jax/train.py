@@ -18,6 +18,8 @@ saved after evaluation k, with the same per-period keys, so for envs inside XLA 
 continued run equals the uninterrupted one bit for bit. A host env's instances
 (cosil_jax/bridge.py) cannot be saved: resuming restarts them, and each env's running
 episode is dropped (its buffer slot is rewritten by the next episode).
+
+Layer: assembly.
 """
 import math
 from typing import Callable, NamedTuple, Optional

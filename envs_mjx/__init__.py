@@ -1,2 +1,5 @@
-"""MuJoCo domains of cosil-jax as MJX environments with the Brax `Env` protocol."""
+"""MuJoCo domains of cosil-jax as MJX environments with the Brax `Env` protocol.
+
+Layer: pieces.
+"""
 from envs_mjx import _mjx  # noqa: F401  (imports mujoco quietly before Brax does)

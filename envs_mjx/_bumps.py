@@ -7,6 +7,8 @@ SETTLE_SUBSTEPS while the finger comes to rest. Every substep the finger's hinge
 spring-damper torque -k q - c qdot with the move's stiffness k (soft or hard) and
 critical damping c, so one MJX model serves both stiffnesses. The hinge angles after the
 move are what the environment discretises into the observed finger angle.
+
+Layer: pieces.
 """
 import jax
 import jax.numpy as jnp

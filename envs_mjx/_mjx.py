@@ -2,6 +2,8 @@
 
 mujoco prints "Failed to import warp" on import when NVIDIA Warp is absent; that
 backend is irrelevant here, so the message is swallowed once, at import.
+
+Layer: pieces.
 """
 import contextlib
 import io

@@ -7,6 +7,8 @@ cell grid, layouts, pushes, rewards and the expert are task logic in jnp.
 
 Actions: 0 left-soft, 1 left-hard, 2 right-soft, 3 right-hard (int32 index).
 Finger angle classes: 0 left (hinge angle < -0.11), 1 neutral, 2 right (> 0.15).
+
+Layer: pieces.
 """
 import itertools
 

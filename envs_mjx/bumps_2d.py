@@ -7,6 +7,8 @@ finger angle tells the bumps apart; MJX produces the angle (envs_mjx/_bumps.py).
 Actions: 0 left (-x), 1 right (+x), 2 backward (-y), 3 forward (+y), 4 stay.
 Finger angle classes (reference thresholds on the signed deflection along the axis that
 deflected most): 0 below -0.2, 1 below -0.08, 2 neutral, 3 above 0.1, 4 above 0.2.
+
+Layer: pieces.
 """
 import itertools
 

@@ -11,6 +11,8 @@ a flag step pays 0.99 (green) or -1.01 (red). Two rules for the green flag:
     passes the zone only when green is on the right: it succeeds in half the episodes.
   reward_requires_zone=False: any arrival at green pays 0.99 and succeeds (this project's
     default before 2026-12-16; docs/RESULTS.md's older Car-Flag sections ran it).
+
+Layer: pieces.
 """
 from typing import Any
 

@@ -1,1 +1,4 @@
-"""Python environments (gymnasium API) stepped on the host for the jitted loop."""
+"""Python environments (gymnasium API) stepped on the host for the jitted loop.
+
+Layer: pieces.
+"""

@@ -2,6 +2,8 @@
 
 They live apart from the cosil-jax env classes so that a spawned worker, which imports
 the factory's module to unpickle it, loads gymnasium alone and not JAX.
+
+Layer: pieces.
 """
 LUNAR_LANDER_STEPS = 160  # SPEC 5
 

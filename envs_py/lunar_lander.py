@@ -8,6 +8,8 @@ trained on the full state (`cosil train-expert configs/lunarlander_expert.yaml`)
 ships with the package; its action is computed in JAX from the privileged state. There
 is no success flag: report the return. `lunarlander` is gymnasium's own task (the full
 state, 1000 steps, no expert), for training experts on landings that take longer.
+
+Layer: pieces.
 """
 import functools
 from pathlib import Path
@@ -17,6 +19,7 @@ import jax.numpy as jnp
 
 from cosil_jax.adapters import PartiallyObserved
 from cosil_jax.bridge import HostEnv
+from cosil_jax.state_expert import load_expert, packaged_expert_dir
 
 from envs_py.gym_factories import LUNAR_LANDER_STEPS as MAX_EPISODE_STEPS
 from envs_py.gym_factories import lunar_lander as make_gym_env
@@ -56,8 +59,6 @@ class _LunarLander(PartiallyObserved):
 
     def __init__(self, expert: Optional[str] = None, num_workers: int = 0):
         _require_box2d()
-        from cosil_jax.state_expert import load_expert
-
         directory = self.saved_expert_dir(expert)
         self.has_expert = directory is not None
         if directory is None:
@@ -73,8 +74,6 @@ class _LunarLander(PartiallyObserved):
     @classmethod
     def saved_expert_dir(cls, expert: Optional[str] = None, **_) -> Optional[Path]:
         """The directory of the saved expert these env options load (None: no expert)."""
-        from cosil_jax.state_expert import packaged_expert_dir
-
         expert = cls.default_expert if expert is None else expert
         if expert == "none":
             return None

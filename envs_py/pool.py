@@ -9,6 +9,8 @@ An exception inside an environment is re-raised here with the environment's mess
 and traceback; a worker that dies or stops answering is an error too, never a hang.
 Workers are daemons that also exit when their parent disappears, and `close()` (also
 run at interpreter exit) stops them.
+
+Layer: pieces.
 """
 import multiprocessing as mp
 import os

@@ -13,7 +13,8 @@ import pytest
 
 from cosil_jax.algorithms import ALGORITHMS
 from cosil_jax.config import AlgoConfig
-from cosil_jax.losses import Batch, Targets, Trainable
+from cosil_jax.batch import Batch
+from cosil_jax.losses import Targets, Trainable
 
 GAMMA, ALPHA = 0.9, 0.5
 

@@ -13,7 +13,8 @@ import pytest
 
 from cosil_jax.algorithms import ALGORITHMS
 from cosil_jax.config import AlgoConfig
-from cosil_jax.losses import Batch, Targets, Trainable
+from cosil_jax.batch import Batch
+from cosil_jax.losses import Targets, Trainable
 
 GAMMA, ALPHA, A = 0.9, 0.5, 3
 PARAMS = {"w": [0.8, -0.3, 0.1], "w_il": [-0.5, 0.9, 0.2], "c": [1.5, 1.2], "d": [[0.7, -0.4, 0.2], [0.1, 0.5, -0.6]]}

@@ -6,7 +6,7 @@ import pytest
 
 import cosil_jax as cj
 from cosil_jax.learner import make_learner
-from cosil_jax.losses import Batch
+from cosil_jax.batch import Batch
 from cosil_jax.networks import make_networks
 from cosil_jax.train import run_shape
 
@@ -37,9 +37,13 @@ def test_vmapped_seeds_equal_seeds_one_by_one(tiny_cfg, tiny_train, tiny_out):
     keys = jnp.stack([jax.random.PRNGKey(3), jax.random.PRNGKey(5)])
     swept = jax.device_get(jax.jit(jax.vmap(cj.make_train(tiny_cfg)))(keys))
     alone = [tiny_out, jax.device_get(tiny_train(jax.random.PRNGKey(5)))]
+    # Batched and unbatched matmuls sum in different orders, and over the run's updates the
+    # float32 differences grow to a few 1e-5 in the params (2.9e-5 at most, 2026-12-16, with
+    # the pre-tanh D, whose gradients are larger than the squashed form's); a wrong key or a
+    # seed mixed into another would differ by the params' own scale (~0.1).
     for i, single in enumerate(alone):
         for a, b in zip(jax.tree.leaves(swept), jax.tree.leaves(single)):
-            np.testing.assert_allclose(a[i], b, rtol=2e-4, atol=2e-5)
+            np.testing.assert_allclose(a[i], b, rtol=2e-4, atol=6e-5)
 
 
 def _learner_and_batch(buckets, lengths):

@@ -1,0 +1,109 @@
+"""Loading a config: read it (cosil_jax/config.py), then check it against the registries.
+
+Names (env, algorithm, network and precision choices) are checked against the modules
+that define them, and sizes against each other and against the env, before anything is
+built. This sits above the registries it reads, so config.py itself imports none.
+
+Layer: assembly.
+"""
+import math
+from pathlib import Path
+from typing import Any, Mapping, Optional, Union
+
+from cosil_jax.algorithms import ALGORITHMS
+from cosil_jax.buffer import capacity_for, min_capacity
+from cosil_jax.config import Config, ConfigError, read_config
+from cosil_jax.divergence import CONTINUOUS_FORMS
+from cosil_jax.envs import env_options, env_spec
+from cosil_jax.precision import MATMUL_DTYPES
+
+
+def load_config(path: Union[str, Path, None] = None, overrides: Optional[Mapping[str, Any]] = None) -> Config:
+    """Reads a YAML config (or the defaults when path is None), applies dotted overrides
+    such as {"train.total_env_steps": 20000}, and validates the result."""
+    cfg = read_config(path, overrides)
+    validate(cfg)
+    return cfg
+
+
+def _require(ok: bool, message: str) -> None:
+    if not ok:
+        raise ConfigError(message)
+
+
+def validate(cfg: Config) -> None:
+    """Checks names against the registries and sizes against each other."""
+    try:
+        spec = env_spec(cfg.env.name)
+    except ValueError as error:
+        raise ConfigError(f"env.name: {error}") from None
+    options = env_options(cfg.env.name)
+    for key in cfg.env.kwargs:
+        _require(key in options, f"env.kwargs: {cfg.env.name} has no option {key!r}; valid: {', '.join(options) or 'none'}")
+    _require(
+        cfg.algo.name in ALGORITHMS,
+        f"algo.name: unknown algorithm {cfg.algo.name!r}; valid: {', '.join(sorted(ALGORITHMS))}",
+    )
+    _require(cfg.network.rnn in ("gru", "lstm", "none"),
+             f"network.rnn must be 'gru', 'lstm' or 'none', got {cfg.network.rnn!r}")
+    _require(
+        cfg.network.matmul_dtype in MATMUL_DTYPES,
+        f"network.matmul_dtype must be one of {', '.join(MATMUL_DTYPES)}, got {cfg.network.matmul_dtype!r}",
+    )
+    for key in ("rnn_size", "obs_embed", "action_embed"):
+        _require(getattr(cfg.network, key) > 0, f"network.{key} must be positive")
+    _require(all(s > 0 for s in cfg.network.head_sizes), "network.head_sizes must be positive")
+    a = cfg.algo
+    _require(0.0 <= a.gamma <= 1.0, f"algo.gamma must be in [0, 1], got {a.gamma}")
+    _require(0.0 < a.tau <= 1.0, f"algo.tau must be in (0, 1], got {a.tau}")
+    for key in ("actor_lr", "critic_lr", "alpha_lr", "init_alpha"):
+        _require(getattr(a, key) > 0, f"algo.{key} must be positive, got {getattr(a, key)}")
+    _require(a.divergence in CONTINUOUS_FORMS,
+             f"algo.divergence must be one of {', '.join(CONTINUOUS_FORMS)}, got {a.divergence!r}")
+    for key in ("p_bc", "w_bc"):
+        _require(0.0 <= getattr(a, key) <= 1.0, f"algo.{key} must be in [0, 1], got {getattr(a, key)}")
+    _require(0.0 < a.dagger_decay_fraction <= 1.0,
+             f"algo.dagger_decay_fraction must be in (0, 1], got {a.dagger_decay_fraction}")
+    for key in ("advisor_alpha", "exploration_noise", "target_noise", "target_noise_clip"):
+        _require(getattr(a, key) >= 0, f"algo.{key} must be >= 0, got {getattr(a, key)}")
+    _require(a.policy_delay >= 1, f"algo.policy_delay must be >= 1, got {a.policy_delay}")
+    algorithm = ALGORITHMS[a.name]
+    _require(algorithm.discrete or not spec.discrete,
+             f"algo.name: {a.name} is defined for continuous actions only, and {cfg.env.name} is discrete; "
+             f"valid for it: {', '.join(sorted(n for n, al in ALGORITHMS.items() if al.discrete))}")
+    t = cfg.train
+    for key in ("total_env_steps", "num_envs", "steps_per_iteration", "batch_size", "eval_every",
+                "num_eval_episodes", "length_buckets", "buffer_size"):
+        _require(getattr(t, key) > 0, f"train.{key} must be positive, got {getattr(t, key)}")
+    _require(t.sample in ("episodes", "transitions"),
+             f"train.sample must be 'episodes' or 'transitions', got {t.sample!r}")
+    _require(t.sample == "episodes" or cfg.network.rnn == "none",
+             f"train.sample: transitions carry no history, so they need network.rnn: none "
+             f"(got {cfg.network.rnn!r}); a recurrent network samples episodes")
+    _require(t.random_init_episodes >= 1, "train.random_init_episodes must be >= 1 (updates need stored episodes)")
+    _require(t.updates_per_step > 0, f"train.updates_per_step must be positive, got {t.updates_per_step}")
+    per_iter = cfg.env_steps_per_iteration()
+    updates = t.updates_per_step * per_iter
+    _require(
+        math.isclose(updates, round(updates)) and round(updates) >= 1,
+        f"train.updates_per_step * num_envs * steps_per_iteration must be a whole number >= 1, "
+        f"got {t.updates_per_step} * {t.num_envs} * {t.steps_per_iteration} = {updates:g}",
+    )
+    _require(
+        t.eval_every % per_iter == 0,
+        f"train.eval_every ({t.eval_every}) must be a multiple of num_envs * steps_per_iteration ({per_iter})",
+    )
+    _require(
+        t.total_env_steps % t.eval_every == 0,
+        f"train.total_env_steps ({t.total_env_steps}) must be a multiple of train.eval_every ({t.eval_every})",
+    )
+    _require(
+        t.length_buckets <= spec.max_episode_steps + 1,
+        f"train.length_buckets must be at most max_episode_steps + 1 = {spec.max_episode_steps + 1}",
+    )
+    capacity, least = capacity_for(t.buffer_size, spec.max_episode_steps), min_capacity(t.num_envs)
+    _require(
+        capacity >= least,
+        f"train.buffer_size ({t.buffer_size}) holds {capacity} episodes of {spec.max_episode_steps} steps; "
+        f"it must hold at least 2 x num_envs ({least})",
+    )
