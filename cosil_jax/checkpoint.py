@@ -7,6 +7,7 @@ interrupted save never replaces the last readable checkpoint.
 Layer: pieces.
 """
 import logging
+import re
 from pathlib import Path
 
 import jax
@@ -72,6 +73,19 @@ def delete_after(directory: Path, step: int) -> None:
     manager.close()
 
 
+def _first_difference(message: str):
+    """The first path where orbax found the saved tree and the template to differ, from its
+    error message, or None for another error. Orbax words it two ways: a saved subtree the
+    template lacks ("structures do not match", then every differing subtree with its
+    metadata), or a template path the saved tree lacks (then the saved tree's every key)."""
+    if "structures do not match" in message:
+        return next((line.rstrip(":") for line in message.splitlines()[1:] if line and not line[0].isspace()), "?")
+    missing = re.search(r"Target path \(([^)]*)\) not found in metadata_tree", message)
+    if missing:
+        return ".".join(part.strip().strip("'\"") for part in missing.group(1).split(",") if part.strip())
+    return None
+
+
 def restore(directory: Path, template, step=None):
     """The tree saved in `directory` (the latest step by default) as numpy arrays, shaped
     like `template` (arrays or jax.ShapeDtypeStruct)."""
@@ -83,10 +97,9 @@ def restore(directory: Path, template, step=None):
     try:
         restored = manager.restore(step, args=ocp.args.StandardRestore(abstract))
     except ValueError as error:
-        if "structures do not match" not in str(error):
+        where = _first_difference(str(error))
+        if where is None:
             raise
-        # orbax lists every differing subtree with its metadata; the first path says enough.
-        where = next((line.rstrip(":") for line in str(error).splitlines()[1:] if line and not line[0].isspace()), "?")
         raise ValueError(f"the checkpoint at step {step} in {directory} holds another tree than this code expects "
                          f"(it differs at {where}; was it saved by another version of cosil-jax?)") from None
     saved_shapes = [np.shape(x) for x in jax.tree.leaves(restored)]

@@ -46,6 +46,12 @@ def test_checkpoint_round_trip(tmp_path, tiny_out):
     writer.close()
     with pytest.raises(ValueError, match=r"differs at dropped\.a; was it saved by another version"):
         checkpoint.restore(tmp_path / "layout", {"w": jax.ShapeDtypeStruct((3,), np.float64), "dropped": {}})
+    # ...and the other way round: the code expects a field the saved tree lacks (an env
+    # whose state gained a field, as Bumps-1D's withheld_step on 2026-12-16).
+    added = {"w": jax.ShapeDtypeStruct((3,), np.float64), "dropped": {"a": jax.ShapeDtypeStruct((2,), np.float64)},
+             "info": {"withheld_step": jax.ShapeDtypeStruct((), np.int32)}}
+    with pytest.raises(ValueError, match=r"differs at info\.withheld_step; was it saved by another version"):
+        checkpoint.restore(tmp_path / "layout", added)
 
 
 def test_train_interrupt_then_eval(tmp_path, monkeypatch, capsys):
