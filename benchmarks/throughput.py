@@ -15,7 +15,7 @@ import jax.numpy as jnp
 
 import cosil_jax as cj
 from cosil_jax.learner import make_learner
-from cosil_jax.losses import Batch
+from cosil_jax.batch import Batch
 from cosil_jax.networks import make_networks
 
 REFERENCE_UPDATE_MS, FLOOR_UPDATE_MS = 178.0, 55.0

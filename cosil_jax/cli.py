@@ -52,10 +52,10 @@ def _start_run(cfg, num_seeds: int, out: Path, config_source: str, show_progress
     """Trains cfg over num_seeds seeds as one vmapped run recorded in `out` (empty).
 
     Returns (exit code, summary dict or None)."""
-    from cosil_jax.resume import expert_digest_of_run
+    from cosil_jax.resume import RULES, expert_digest_of_run
 
     seeds = [cfg.seed + i for i in range(num_seeds)]
-    record = {"seeds": seeds, "config_source": config_source}
+    record = {"seeds": seeds, "config_source": config_source, "rules": RULES}
     digest = expert_digest_of_run(cfg)
     if digest is not None:  # checked when the run is resumed (cosil_jax/resume.py)
         record["expert_sha256"] = digest
@@ -251,6 +251,7 @@ def _run_status(run_dir: Path, cfg, num_seeds: int) -> str:
         raise cj.ConfigError(f"{run_dir} holds a run of another config or other seeds than this command "
                              "asks for; choose another --out (nothing was overwritten)")
     resume.check_expert(run_dir, cfg)  # a finished run with another expert is not reused either
+    resume.check_rules(run_dir, cfg)  # nor one trained under other task rules
     return "finished" if (run_dir / "summary.json").is_file() else "unfinished"
 
 

@@ -21,7 +21,7 @@ import numpy as np
 from cosil_jax import checkpoint
 from cosil_jax.algorithms import get_algorithm
 from cosil_jax.config import Config, ConfigError
-from cosil_jax.envs import saved_expert_digest
+from cosil_jax.envs import env_spec, saved_expert_digest
 from cosil_jax.train import train_state_template
 from cosil_jax.validate import load_config
 
@@ -73,6 +73,36 @@ def check_expert(run_dir: Path, cfg: Config) -> None:
                           "two experts: choose another --out, or restore that expert (nothing was changed)")
 
 
+def _changes_of_2026_12_16(cfg: Config) -> list:
+    """What the corrections of 2026-12-16 (SPEC 2 and 5) changed for a run of cfg."""
+    changed = []
+    if cfg.env.name == "car_flag":
+        changed.append("Car-Flag's zone rule and flag rewards")
+    if cfg.env.name == "bumps_1d":
+        changed.append("Bumps-1D's withheld-reward rule")
+    if get_algorithm(cfg.algo.name).uses_expert and not env_spec(cfg.env.name).discrete:
+        changed.append("the continuous D, now on the pre-tanh mean")
+    return changed
+
+
+# Changes of task rules or defaults that a saved run's config.yaml does not show, by the
+# date run.json records as "rules"; a run recorded before a change that touches it is
+# neither resumed nor reused. Add a (date, what-it-changed) pair with each such change.
+RULE_CHANGES = [("2026-12-16", _changes_of_2026_12_16)]
+RULES = RULE_CHANGES[-1][0]  # what new runs record
+
+
+def check_rules(run_dir: Path, cfg: Config) -> None:
+    """Refuses a run recorded under older task rules or defaults that differ for it."""
+    recorded = json.loads((Path(run_dir) / "run.json").read_text()).get("rules", "")
+    changed = [what for date, changes in RULE_CHANGES if date > recorded for what in changes(cfg)]
+    if changed:
+        since = f"rules of {recorded}" if recorded else f"rules before {RULE_CHANGES[0][0]}"
+        raise ConfigError(f"{run_dir} was trained under the {since}, and {'; '.join(changed)} changed since; "
+                          "continuing or reusing it would mix two versions of the task: choose another --out "
+                          "(nothing was changed)")
+
+
 def prepare(run_dir: Path) -> ResumePoint:
     """The point to continue run_dir from, after trimming what was written past it."""
     run_dir = Path(run_dir)
@@ -85,6 +115,7 @@ def prepare(run_dir: Path) -> ResumePoint:
                           "resuming would repeat it: change the config and train anew")
     cfg = load_config(run_dir / "config.yaml")
     check_expert(run_dir, cfg)
+    check_rules(run_dir, cfg)
     seeds = json.loads((run_dir / "run.json").read_text())["seeds"]
     seed_dirs = [run_dir / f"seed_{seed}" for seed in seeds]
     saved = [set(checkpoint.all_steps(d / "resume")) for d in seed_dirs]

@@ -184,7 +184,7 @@ def test_a_run_of_another_saved_expert_is_neither_resumed_nor_reused(tmp_path, c
     # The expert it was trained with, or a run written before digests were kept: accepted.
     current = cj.envs.saved_expert_digest(cfg.env)
     for record in ({"seeds": [0], "expert_sha256": current}, {"seeds": [0]}):
-        (run_dir / "run.json").write_text(json.dumps(record))
+        (run_dir / "run.json").write_text(json.dumps({**record, "rules": resume.RULES}))
         assert cli._run_status(run_dir, cfg, 1) == "unfinished"
     # Recurrent SAC never reads mu(s): its runs record no expert, and no expert change stops
     # them, not even one whose run.json has a digest (written before SAC stopped recording one).
@@ -194,6 +194,38 @@ def test_a_run_of_another_saved_expert_is_neither_resumed_nor_reused(tmp_path, c
     (run_dir / "config.yaml").write_text(yaml.safe_dump(sac.to_dict(), sort_keys=False))
     (run_dir / "run.json").write_text(json.dumps({"seeds": [0], "expert_sha256": "0" * 64}))
     assert cli._run_status(run_dir, sac, 1) == "unfinished"
+
+
+@pytest.mark.parametrize("config,refused", [
+    ("car_flag/sac", "Car-Flag's zone rule"),  # the task changed, whatever the algorithm
+    ("bumps_1d/cosil", "Bumps-1D's withheld-reward rule"),
+    ("lunarlander_p/cosil", "the continuous D"),  # imitates with a continuous D
+    ("lunarlander_p/sac", None),  # reads no D, on a task that did not change
+    ("bumps_2d/cosil", None),  # the discrete D (cross entropy) did not change
+])
+def test_a_run_under_older_task_rules_is_neither_resumed_nor_reused(tmp_path, capsys, config, refused):
+    # config.yaml does not show a changed default or task rule: run.json's "rules" does.
+    cfg = cj.load_config(f"configs/{config}.yaml")
+    run_dir = tmp_path / "run"
+    (run_dir / "seed_0").mkdir(parents=True)
+    (run_dir / "config.yaml").write_text(yaml.safe_dump(cfg.to_dict(), sort_keys=False))
+    (run_dir / "seed_0" / "metrics.csv").write_text("env_steps,eval/return\n2800,28.0\n")
+    digest = resume.expert_digest_of_run(cfg)
+    old = {"seeds": [0], **({"expert_sha256": digest} if digest else {})}
+    (run_dir / "run.json").write_text(json.dumps(old))  # written before "rules" was kept
+    written = {p: p.read_bytes() for p in run_dir.rglob("*") if p.is_file()}
+    if refused is None:
+        assert cli._run_status(run_dir, cfg, 1) == "unfinished"
+    else:
+        assert cli.main(["resume", str(run_dir)]) == 2
+        err = capsys.readouterr().err
+        assert "was trained under the rules before 2026-12-16" in err and refused in err
+        with pytest.raises(cj.ConfigError, match=refused):
+            cli._run_status(run_dir, cfg, 1)  # what compare asks before reusing a run
+        assert {p: p.read_bytes() for p in run_dir.rglob("*") if p.is_file()} == written
+    # Recorded under today's rules: accepted.
+    (run_dir / "run.json").write_text(json.dumps({**old, "rules": resume.RULES}))
+    assert cli._run_status(run_dir, cfg, 1) == "unfinished"
 
 
 def test_a_missing_expert_directory_is_named_before_anything_is_written(tmp_path, capsys):
