@@ -4,6 +4,8 @@
     python3 -m venv ../peer-venv && ../peer-venv/bin/pip install torch==2.13.0 -e .
     ../peer-venv/bin/python benchmarks/peer_update.py [--repeats 10] [--rnn gru lstm] [--threads 1 2]
 
+Timings only mean something on a quiet machine: run nothing else beside it.
+
 The peer is written from SPEC 2 and 4, as the reference trainer computes it: obs encoder
 FC(3, 32)+ReLU and action encoder FC(1, 8)+ReLU into a recurrent core (GRU or LSTM,
 128), separate encoders for the actor and the critic, actor head MLP [128, 128] to the
@@ -133,7 +135,6 @@ def torch_update(rnn: str, threads: int):
         with torch.no_grad():
             for p, tp in zip(critic.parameters(), target.parameters()):
                 tp.mul_(1 - TAU).add_(TAU * p)
-        return float(critic_loss)
 
     return update
 
