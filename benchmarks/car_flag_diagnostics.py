@@ -16,11 +16,12 @@ from pathlib import Path
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 
 import cosil_jax as cj
 from cosil_jax import checkpoint
+from cosil_jax.divergence import divergence
 from cosil_jax.envs import env_from_config
+from cosil_jax.exploration import policy_mode
 from cosil_jax.rollout import initial_actor_state, policy_step
 from cosil_jax.train import networks_for, params_template
 from envs_mjx.car_flag import ZONE_CENTER, ZONE_HALF_WIDTH
@@ -41,13 +42,12 @@ def make_probe(cfg, num_episodes: int):
 
             def choose(out):
                 outs["out"] = out
-                return jnp.tanh(out[0])  # the mode of the tanh-Gaussian
+                return policy_mode(networks, out)  # deterministic, as in evaluation
 
             action, actor = policy_step(networks, actor_params, actor, state.obs, choose)
             mean, log_std = outs["out"]
-            target = state.info["expert_action"]
-            pre = mean if form == "pre_tanh" else jnp.tanh(mean)
-            record = (alive, log_std[:, 0], jnp.abs(mean[:, 0]), jnp.mean((target - pre) ** 2, -1))
+            d = divergence(state.info["expert_action"], mean, form)
+            record = (alive, log_std[:, 0], jnp.abs(mean[:, 0]), d)
             state = jax.vmap(env.step)(state, action)
             x = state.pipeline_state.qpos[:, 0]
             visited = visited | ((jnp.abs(x - ZONE_CENTER) <= ZONE_HALF_WIDTH) & (alive > 0))

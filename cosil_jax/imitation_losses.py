@@ -2,8 +2,9 @@
 
     L(pi) = E_{(h, s) ~ D} [ D(mu(s), pi(h)) ]
 
-with the same D as COSIL (the squared error of the pre-tanh mean, or of the action with
-algo.divergence: squashed, for continuous actions; cross entropy for discrete). There is no critic and no alpha; BC and DAgger differ only in
+with the same D as COSIL (for continuous actions the squared error of the pre-tanh mean,
+or of the action with algo.divergence: squashed; cross entropy for discrete). There is
+no critic and no alpha; BC and DAgger differ only in
 who acts while the buffer fills (cosil_jax/exploration.py).
 
 Layer: losses.
