@@ -1,7 +1,8 @@
-"""Throughput of the MJX envs, time of one jitted update, and a fixed COSIL run.
+"""Throughput of the MJX and jnp envs, time of one jitted update, and a fixed COSIL run.
 
     python benchmarks/throughput.py            # everything (the 10k-step run takes a while)
     python benchmarks/throughput.py --quick    # env and update timings only
+    python benchmarks/throughput.py --envs minigrid_memory,minigrid_crossing   # those envs only
 
 Reference points (SPEC 7, the authors' PyTorch trainer on this kind of 2-core CPU):
 one COSIL update at B=32, T=161 takes 178 ms on two threads; about 10 GFLOP per update
@@ -32,8 +33,9 @@ def timed(fn, *args, repeats):
     return sorted(times)[len(times) // 2]
 
 
-def env_throughput(name: str, num_envs: int, steps: int) -> float:
-    """Env steps/s of `steps` vmapped env.step calls with uniformly random actions."""
+def env_throughput(name: str, num_envs: int, steps: int, resets: bool = False) -> float:
+    """Env steps/s of `steps` vmapped env.step calls with uniformly random actions; with
+    `resets`, finished episodes restart as in training (a fresh reset selected where done)."""
     env = cj.make_env(name)
 
     def random_action(key):
@@ -45,7 +47,12 @@ def env_throughput(name: str, num_envs: int, steps: int) -> float:
         state = jax.vmap(env.reset)(jax.random.split(key, num_envs))
 
         def step(s, k):
-            return jax.vmap(env.step)(s, random_action(k)), None
+            k_act, k_reset = jax.random.split(k)
+            s = jax.vmap(env.step)(s, random_action(k_act))
+            if not resets:
+                return s, None
+            fresh = jax.vmap(env.reset)(jax.random.split(k_reset, num_envs))
+            return jax.tree.map(lambda a, b: jnp.where(s.done.reshape((-1,) + (1,) * (a.ndim - 1)) > 0, a, b), fresh, s), None
 
         return jax.lax.scan(step, state, jax.random.split(key, steps))[0].obs
 
@@ -103,8 +110,15 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--quick", action="store_true", help="skip the fixed 10k-step run")
     parser.add_argument("--run-steps", type=int, default=10_000)
+    parser.add_argument("--envs", help="comma-separated env names: time only these, at 1, 64 and 256 envs")
     args = parser.parse_args()
     print(f"jax {jax.__version__} on {jax.devices()[0].platform}")
+    if args.envs:
+        for name in args.envs.split(","):
+            print(f"\n{name}, 100 steps of vmapped env.step with resets (random actions):")
+            for n in (1, 64, 256):
+                print(f"  {n:4d} envs: {env_throughput(name, n, 100, resets=True):12,.0f} env steps/s")
+        return
     print("\nMJX Car-Flag, 160 steps of vmapped env.step (random actions):")
     for n in (1, 64, 256):
         print(f"  {n:4d} envs: {env_throughput('car_flag', n, 160):12,.0f} env steps/s")

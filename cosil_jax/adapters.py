@@ -153,6 +153,8 @@ class _MappedEnv(SizedEnv):
         self.reports_success = getattr(env, "reports_success", True)
         self.has_expert = getattr(env, "has_expert", True)
         self.state_size = env.state_size
+        self.observation_dtype = getattr(env, "observation_dtype", jnp.float32)
+        self.state_dtype = getattr(env, "state_dtype", jnp.float32)
         self._observation_size, self._action_size, self._backend = env.observation_size, env.action_size, env.backend
 
     def _map(self, state: State) -> State:
@@ -178,6 +180,7 @@ class FullyObserved(_MappedEnv):
     def __init__(self, env):
         super().__init__(env)
         self._observation_size = env.state_size
+        self.observation_dtype = self.state_dtype
 
     def _map(self, state: State) -> State:
         return state.replace(obs=state.info["privileged_state"])

@@ -26,11 +26,14 @@ class EpisodeBuffer(NamedTuple):
     next_slot: jax.Array  # [] where the search for the next free slot starts (mod N)
 
 
-def init_buffer(capacity: int, max_episode_steps: int, obs_size: int, state_size: int, action_size: int):
+def init_buffer(capacity: int, max_episode_steps: int, obs_size: int, state_size: int, action_size: int,
+                obs_dtype=jnp.float32, state_dtype=jnp.float32):
+    """An empty ring. Observations and states are kept in the env's own dtypes (uint8
+    for Minigrid's views: a quarter of float32's memory), the rest in float32."""
     rows = max_episode_steps + 1
     return EpisodeBuffer(
-        obs=jnp.zeros((capacity, rows, obs_size)),
-        state=jnp.zeros((capacity, rows, state_size)),
+        obs=jnp.zeros((capacity, rows, obs_size), obs_dtype),
+        state=jnp.zeros((capacity, rows, state_size), state_dtype),
         expert_action=jnp.zeros((capacity, rows, action_size)),
         action=jnp.zeros((capacity, rows, action_size)),
         reward=jnp.zeros((capacity, rows)),

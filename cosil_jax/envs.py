@@ -19,6 +19,8 @@ _REGISTRY: dict[str, Union[str, Callable]] = {
     "car_flag": "envs_mjx.car_flag:CarFlag",
     "bumps_1d": "envs_mjx.bumps_1d:Bumps1D",
     "bumps_2d": "envs_mjx.bumps_2d:Bumps2D",
+    "minigrid_memory": "envs_jax.minigrid_memory:MinigridMemory",
+    "minigrid_crossing": "envs_jax.minigrid_crossing:MinigridCrossing",
     "lunarlander": "envs_py.lunar_lander:LunarLander",
     "lunarlander_p": "envs_py.lunar_lander:LunarLanderP",
     "lunarlander_v": "envs_py.lunar_lander:LunarLanderV",

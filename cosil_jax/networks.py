@@ -14,6 +14,7 @@ import jax.numpy as jnp
 from jax import lax
 
 from cosil_jax.config import NetworkConfig
+from cosil_jax.encoders import OBS_ENCODERS
 from cosil_jax.gru import gru_scan
 from cosil_jax.precision import MATMUL_DTYPES, dot_general_for, matmul
 
@@ -134,15 +135,17 @@ class Memoryless(nn.Module):
 
 
 class RecurrentEncoder(nn.Module):
-    """FC(dim(O), 32)+ReLU and FC(|A|, 8)+ReLU embeddings feeding a GRU or LSTM. With
-    rnn "none" the observation embedding alone feeds a memoryless layer: no history,
-    not even the previous action."""
+    """FC(dim(O), 32)+ReLU (or an image encoder, network.obs_encoder: cosil_jax/encoders.py)
+    and FC(|A|, 8)+ReLU embeddings feeding a GRU or LSTM. With rnn "none" the observation
+    embedding alone feeds a memoryless layer: no history, not even the previous action.
+    Observations may arrive in a compact dtype (uint8 views); they are read as float32."""
 
     config: NetworkConfig
 
     def setup(self):
         c = self.config
-        self.obs_embed = dense(c.obs_embed, c.matmul_dtype)
+        image = OBS_ENCODERS[c.obs_encoder]
+        self.obs_embed = dense(c.obs_embed, c.matmul_dtype) if image is None else image()
         if c.rnn == "none":
             self.core = Memoryless(c.rnn_size, c.matmul_dtype)
         else:
@@ -151,7 +154,7 @@ class RecurrentEncoder(nn.Module):
 
     def __call__(self, prev_action, obs, carry):
         (a, unflatten), (o, _) = flatten_leading(prev_action), flatten_leading(obs)
-        x = nn.relu(self.obs_embed(o))
+        x = nn.relu(self.obs_embed(o.astype(jnp.float32)))
         if self.config.rnn != "none":
             x = jnp.concatenate([nn.relu(self.action_embed(a)), x], -1)
         return self.core(unflatten(x), carry)

@@ -79,7 +79,8 @@ def release(env, state):
 def init_collector(env, networks: Networks, key, num_envs: int, capacity: int) -> Collector:
     env_state = jax.vmap(env.reset)(jax.random.split(key, num_envs))
     buffer = buffer_lib.init_buffer(
-        capacity, env.max_episode_steps, env.observation_size, env.state_size, networks.action_size
+        capacity, env.max_episode_steps, env.observation_size, env.state_size, networks.action_size,
+        getattr(env, "observation_dtype", jnp.float32), getattr(env, "state_dtype", jnp.float32),
     )
     return Collector(
         env_state=env_state,

@@ -14,6 +14,7 @@ from cosil_jax.algorithms import ALGORITHMS
 from cosil_jax.buffer import capacity_for, min_capacity
 from cosil_jax.config import Config, ConfigError, read_config
 from cosil_jax.divergence import CONTINUOUS_FORMS
+from cosil_jax.encoders import ENCODER_INPUT_SIZE, OBS_ENCODERS
 from cosil_jax.envs import env_options, env_spec
 from cosil_jax.precision import MATMUL_DTYPES
 
@@ -50,6 +51,12 @@ def validate(cfg: Config) -> None:
         cfg.network.matmul_dtype in MATMUL_DTYPES,
         f"network.matmul_dtype must be one of {', '.join(MATMUL_DTYPES)}, got {cfg.network.matmul_dtype!r}",
     )
+    _require(cfg.network.obs_encoder in OBS_ENCODERS,
+             f"network.obs_encoder must be one of {', '.join(OBS_ENCODERS)}, got {cfg.network.obs_encoder!r}")
+    reads = ENCODER_INPUT_SIZE.get(cfg.network.obs_encoder)
+    _require(reads is None or getattr(spec, "observation_size", reads) == reads,
+             f"network.obs_encoder {cfg.network.obs_encoder} reads observations of size {reads}; "
+             f"{cfg.env.name} gives {getattr(spec, 'observation_size', None)}")
     for key in ("rnn_size", "obs_embed", "action_embed"):
         _require(getattr(cfg.network, key) > 0, f"network.{key} must be positive")
     _require(all(s > 0 for s in cfg.network.head_sizes), "network.head_sizes must be positive")

@@ -10,7 +10,7 @@ import re
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-PACKAGES = ("cosil_jax", "envs_mjx", "envs_py")
+PACKAGES = ("cosil_jax", "envs_mjx", "envs_jax", "envs_py")
 LAYERS = ("types", "pieces", "losses", "assembly", "tools")  # bottom to top
 LAYER_LINE = re.compile(r"^Layer: (\w+)\.", re.MULTILINE)
 

@@ -1,0 +1,41 @@
+"""Observation encoders for image-like observations (appendix table 3); the flat
+domains use FC(dim(O), 32) + ReLU (networks.RecurrentEncoder).
+
+The Minigrid CNN. Table 3 prints it as CNNR(3, 16, 2, 2) + CNNR(32, 64, 4, 2) +
+MaxPool(2, 2) + CNNR(16, 32, 2, 2) + CNNR(32, 64, 2, 2), whose channels do not chain
+(16 out, then 32 in). We read it as the chain 3 -> 16, max-pool, 16 -> 32, 32 -> 64:
+the stray CNNR(32, 64, 4, 2) is dropped (it cannot follow 16 channels, and the last
+layer already gives 32 -> 64), and each "2, 2" is a 2x2 kernel with stride 1, since with
+stride 2 a 7x7 view is 3x3 after the first layer and 1x1 after the pool, leaving nothing
+for two more 2x2 convolutions. On the 7x7 view: 6x6x16, pooled 3x3x16, 2x2x32, 1x1x64,
+so the encoder gives 64 features. The view's cells are categories (object, colour and
+state indices), not intensities, so each channel is one-hot encoded first (11 + 6 + 3 =
+20 input planes instead of table 3's 3 raw index planes).
+
+Layer: pieces.
+"""
+import flax.linen as nn
+import jax
+import jax.numpy as jnp
+
+MINIGRID_VIEW = (7, 7, 3)
+MINIGRID_VOCAB = (11, 6, 3)  # minigrid's object types, colours, door states
+
+
+class MinigridCNN(nn.Module):
+    """[N, 147] flattened minigrid views (indices, [x, y, channel]; any dtype) -> [N, 64]."""
+
+    @nn.compact
+    def __call__(self, obs):
+        view = obs.reshape((-1,) + MINIGRID_VIEW).astype(jnp.int32)
+        x = jnp.concatenate([jax.nn.one_hot(view[..., c], n) for c, n in enumerate(MINIGRID_VOCAB)], axis=-1)
+        x = nn.relu(nn.Conv(16, (2, 2), padding="VALID")(x))
+        x = nn.max_pool(x, (2, 2), strides=(2, 2))
+        x = nn.relu(nn.Conv(32, (2, 2), padding="VALID")(x))
+        x = nn.relu(nn.Conv(64, (2, 2), padding="VALID")(x))
+        return x.reshape(x.shape[0], -1)
+
+
+OBS_ENCODERS = {"mlp": None, "minigrid_cnn": MinigridCNN}
+# The flat observation size each image encoder reads.
+ENCODER_INPUT_SIZE = {"minigrid_cnn": MINIGRID_VIEW[0] * MINIGRID_VIEW[1] * MINIGRID_VIEW[2]}

@@ -1,0 +1,4 @@
+"""Domains written in jnp alone (no physics engine): Minigrid-Memory and -Crossing.
+
+Layer: pieces.
+"""

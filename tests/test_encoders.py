@@ -1,0 +1,55 @@
+"""The Minigrid CNN of appendix table 3 (cosil_jax/encoders.py), the networks that use
+it on uint8 views, and the compact buffer that stores them."""
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import cosil_jax as cj
+from cosil_jax.encoders import MinigridCNN
+from cosil_jax.networks import networks_for_env
+from cosil_jax.train import train_state_template
+
+MEMORY = "configs/minigrid_memory/cosil.yaml"
+
+
+def test_cnn_layers_chain_as_documented():
+    """One-hot planes 11 + 6 + 3 = 20 -> 16 -> pool -> 32 -> 64, 2x2 kernels, stride 1:
+    a 7x7 view ends as 1x1x64."""
+    params = MinigridCNN().init(jax.random.key(0), jnp.zeros((1, 147)))["params"]
+    kernels = [params[f"Conv_{i}"]["kernel"].shape for i in range(3)]
+    assert kernels == [(2, 2, 20, 16), (2, 2, 16, 32), (2, 2, 32, 64)]
+    out = MinigridCNN().apply({"params": params}, jnp.zeros((5, 147), jnp.uint8))
+    assert out.shape == (5, 64)
+
+
+def test_networks_act_on_uint8_views():
+    cfg = cj.load_config(MEMORY)
+    env = cj.make_env("minigrid_memory")
+    nets = networks_for_env(cfg.network, env)
+    params = nets.init(jax.random.key(0))
+    state = env.reset(jax.random.key(0))
+    assert state.obs.dtype == jnp.uint8
+    logits, _ = nets.actor(params["actor"], jnp.zeros((1, 1, 3)), state.obs[None, None], nets.initial_carry((1,)))
+    assert logits.shape == (1, 1, 3) and np.all(np.isfinite(logits))
+
+
+def test_buffer_keeps_views_and_states_as_uint8():
+    """1e5 transitions of Memory S13: obs 101 rows x 147 bytes and state 101 x 176 bytes
+    per episode slot (1000 slots): 32.6 MB, a quarter of float32's."""
+    cfg = cj.load_config(MEMORY, {"train.buffer_size": 100_000})
+    buf = train_state_template(cfg).collector.buffer
+    assert buf.obs.dtype == jnp.uint8 and buf.state.dtype == jnp.uint8
+    assert buf.obs.shape == (1000, 101, 147) and buf.state.shape == (1000, 101, 13 * 13 + 7)
+    views_and_states = buf.obs.size + buf.state.size
+    assert views_and_states == 1000 * 101 * (147 + 176)
+
+
+@pytest.mark.parametrize("overrides,message", [
+    ({"network.obs_encoder": "resnet"}, "network.obs_encoder must be one of mlp, minigrid_cnn, got 'resnet'"),
+    ({"env.name": "car_flag", "env.kwargs": {}},
+     "network.obs_encoder minigrid_cnn reads observations of size 147; car_flag gives 3"),
+])
+def test_encoder_config_errors(overrides, message):
+    with pytest.raises(cj.ConfigError, match=message):
+        cj.load_config(MEMORY, overrides)
