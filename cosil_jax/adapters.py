@@ -55,13 +55,22 @@ class PartiallyObserved(SizedEnv):
     """A cosil-jax env over a base env whose obs is the full state."""
 
     def __init__(self, base, observe: Callable, expert: Callable, max_episode_steps: int,
-                 success: Optional[Callable] = None, discrete: Optional[bool] = None):
+                 success: Optional[Callable] = None, discrete: Optional[bool] = None,
+                 privileged: Optional[Callable] = None):
+        """privileged(s) picks the privileged state from the base obs (default: all of it,
+        for a base whose obs is the state; a host env may send the state beside images
+        that only the agent's observation needs). The expert reads privileged(s)."""
         self.base = base
-        self.observe, self.expert, self.success_fn = observe, expert, success
+        self.observe, self.success_fn = observe, success
+        self.privileged = privileged or (lambda s: s)
+        self.expert = expert
         self.max_episode_steps = int(max_episode_steps)
         self.discrete = bool(getattr(base, "discrete", False) if discrete is None else discrete)
-        self._state_size = int(base.observation_size)
-        self._observation_size = int(jax.eval_shape(observe, jnp.zeros(self._state_size)).shape[-1])
+        base_obs = jnp.zeros(int(base.observation_size))
+        self._state_size = int(jax.eval_shape(self.privileged, base_obs).shape[-1])
+        observed = jax.eval_shape(observe, base_obs)
+        self._observation_size = int(observed.shape[-1])
+        self.observation_dtype = observed.dtype
         self._action_size = int(base.action_size)
         self._backend = getattr(base, "backend", "jax")
         self.reports_success = success is not None
@@ -71,7 +80,7 @@ class PartiallyObserved(SizedEnv):
         return self._state_size
 
     def _wrap(self, base_state: State, steps) -> State:
-        s = base_state.obs
+        s = self.privileged(base_state.obs)
         truncated = (steps >= self.max_episode_steps) * (1.0 - base_state.done)
         done = jnp.maximum(base_state.done, truncated)
         base_truncation = base_state.info.get("truncation", jnp.zeros(()))
@@ -82,7 +91,7 @@ class PartiallyObserved(SizedEnv):
             "truncation": jnp.maximum(base_truncation, truncated),
             "steps": steps,
         }
-        return State(pipeline_state=base_state, obs=self.observe(s), reward=base_state.reward, done=done,
+        return State(pipeline_state=base_state, obs=self.observe(base_state.obs), reward=base_state.reward, done=done,
                      metrics={}, info=info)
 
     def reset(self, rng: jax.Array) -> State:

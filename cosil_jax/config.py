@@ -38,8 +38,8 @@ class NetworkConfig:
     rnn: str = "gru"  # "gru", "lstm", or "none" (a Markovian MLP: Markovian SAC, state experts)
     rnn_size: int = 128
     obs_embed: int = 32  # FC(dim(O), 32) + ReLU
-    # "mlp" (the FC above) or an image encoder of appendix table 3: "minigrid_cnn" for
-    # minigrid's 7x7x3 views (cosil_jax/encoders.py).
+    # "mlp" (the FC above) or an image encoder of appendix table 3 (cosil_jax/encoders.py):
+    # "minigrid_cnn" for minigrid's 7x7x3 views, "nature_cnn" for Block-Picking's 84x84x3.
     obs_encoder: str = "mlp"
     action_embed: int = 8  # FC(|A|, 8) + ReLU
     head_sizes: tuple[int, ...] = (128, 128)

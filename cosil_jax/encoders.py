@@ -1,6 +1,13 @@
 """Observation encoders for image-like observations (appendix table 3); the flat
 domains use FC(dim(O), 32) + ReLU (networks.RecurrentEncoder).
 
+The Block-Picking CNN. Table 3: CNNR(3, 32, 8, 4) + CNNR(32, 64, 4, 2) + CNNR(64, 64,
+3, 2) + FCR(3136, 128). On 84x84 input 3136 = 7x7x64 is the Nature-DQN shape, whose
+third layer has stride 1 (stride 2 would give 4x4x64 = 1024), so the third layer runs
+at stride 1: 20x20x32, 9x9x64, 7x7x64, then 128 features. Its input is the uint8 height
+map (scaled to [0, 1]) and the holding flag and last reward, each broadcast to an 84x84
+plane here, inside the network, so that the buffer holds them once per step.
+
 The Minigrid CNN. Table 3 prints it as CNNR(3, 16, 2, 2) + CNNR(32, 64, 4, 2) +
 MaxPool(2, 2) + CNNR(16, 32, 2, 2) + CNNR(32, 64, 2, 2), whose channels do not chain
 (16 out, then 32 in). We read it as the chain 3 -> 16, max-pool, 16 -> 32, 32 -> 64:
@@ -36,6 +43,25 @@ class MinigridCNN(nn.Module):
         return x.reshape(x.shape[0], -1)
 
 
-OBS_ENCODERS = {"mlp": None, "minigrid_cnn": MinigridCNN}
+DEPTH_IMAGE = 84
+
+
+class NatureCNN(nn.Module):
+    """[N, 84*84 + 2] (height map levels 0-255, holding, last reward) -> [N, 128]."""
+
+    @nn.compact
+    def __call__(self, obs):
+        n, pixels = obs.shape[0], DEPTH_IMAGE * DEPTH_IMAGE
+        depth = obs[:, :pixels].reshape(n, DEPTH_IMAGE, DEPTH_IMAGE, 1) / 255.0
+        flags = jnp.broadcast_to(obs[:, None, None, pixels:pixels + 2], (n, DEPTH_IMAGE, DEPTH_IMAGE, 2))
+        x = jnp.concatenate([depth, flags], axis=-1)
+        x = nn.relu(nn.Conv(32, (8, 8), strides=(4, 4), padding="VALID")(x))
+        x = nn.relu(nn.Conv(64, (4, 4), strides=(2, 2), padding="VALID")(x))
+        x = nn.relu(nn.Conv(64, (3, 3), strides=(1, 1), padding="VALID")(x))
+        return nn.relu(nn.Dense(128)(x.reshape(n, -1)))
+
+
+OBS_ENCODERS = {"mlp": None, "minigrid_cnn": MinigridCNN, "nature_cnn": NatureCNN}
 # The flat observation size each image encoder reads.
-ENCODER_INPUT_SIZE = {"minigrid_cnn": MINIGRID_VIEW[0] * MINIGRID_VIEW[1] * MINIGRID_VIEW[2]}
+ENCODER_INPUT_SIZE = {"minigrid_cnn": MINIGRID_VIEW[0] * MINIGRID_VIEW[1] * MINIGRID_VIEW[2],
+                      "nature_cnn": DEPTH_IMAGE * DEPTH_IMAGE + 2}

@@ -21,6 +21,7 @@ _REGISTRY: dict[str, Union[str, Callable]] = {
     "bumps_2d": "envs_mjx.bumps_2d:Bumps2D",
     "minigrid_memory": "envs_jax.minigrid_memory:MinigridMemory",
     "minigrid_crossing": "envs_jax.minigrid_crossing:MinigridCrossing",
+    "block_picking": "envs_py.block_picking:BlockPicking",
     "lunarlander": "envs_py.lunar_lander:LunarLander",
     "lunarlander_p": "envs_py.lunar_lander:LunarLanderP",
     "lunarlander_v": "envs_py.lunar_lander:LunarLanderV",

@@ -46,10 +46,33 @@ def test_buffer_keeps_views_and_states_as_uint8():
 
 
 @pytest.mark.parametrize("overrides,message", [
-    ({"network.obs_encoder": "resnet"}, "network.obs_encoder must be one of mlp, minigrid_cnn, got 'resnet'"),
+    ({"network.obs_encoder": "resnet"}, "network.obs_encoder must be one of mlp, minigrid_cnn, nature_cnn, got 'resnet'"),
     ({"env.name": "car_flag", "env.kwargs": {}},
      "network.obs_encoder minigrid_cnn reads observations of size 147; car_flag gives 3"),
 ])
 def test_encoder_config_errors(overrides, message):
     with pytest.raises(cj.ConfigError, match=message):
         cj.load_config(MEMORY, overrides)
+
+
+def test_nature_cnn_builds_the_84x84x3_tensor_inside_and_gives_128_features():
+    """Table 3's Block-Picking CNN with the Nature-DQN strides: 84 -> 20 -> 9 -> 7, 7x7x64 = 3136."""
+    from cosil_jax.encoders import NatureCNN
+
+    params = NatureCNN().init(jax.random.key(0), jnp.zeros((1, 84 * 84 + 2)))["params"]
+    assert [params[f"Conv_{i}"]["kernel"].shape for i in range(3)] == [(8, 8, 3, 32), (4, 4, 32, 64), (3, 3, 64, 64)]
+    assert params["Dense_0"]["kernel"].shape == (3136, 128)
+    obs = jnp.zeros((2, 84 * 84 + 2), jnp.uint8).at[1, -2].set(1)  # only the second is holding
+    out = NatureCNN().apply({"params": params}, obs)
+    assert out.shape == (2, 128) and not np.allclose(out[0], out[1])
+
+
+def test_block_picking_buffer_of_1e5_transitions_fits_in_a_gigabyte():
+    """2000 episode slots x 51 rows: uint8 observations (7056 height levels + 2 flags)
+    720 MB, float32 states 4.9 MB; with actions, expert actions, rewards: under 1 GB."""
+    pytest.importorskip("pybullet")
+    cfg = cj.load_config("configs/block_picking/cosil.yaml")
+    buf = train_state_template(cfg).collector.buffer
+    assert buf.obs.dtype == jnp.uint8 and buf.obs.shape == (2000, 51, 84 * 84 + 2)
+    total = sum(x.size * x.dtype.itemsize for x in jax.tree.leaves(buf))
+    assert 0.72e9 < total < 1e9
