@@ -1,4 +1,5 @@
-"""The host side of a run: live progress, per-seed metrics.csv and checkpoints.
+"""The host side of a run: live progress, per-seed metrics.csv, TensorBoard events and
+checkpoints.
 
 The jitted train calls `progress` and `evaluation` through jax.debug.callback, once
 per seed under vmap, each with the run's key, which names the seed. After each
@@ -6,7 +7,9 @@ evaluation a seed's params go to seed_<i>/checkpoints (step: env steps) and its 
 TrainState to seed_<i>/resume (step: evaluation index; `cosil resume` continues from
 there). Both are written by a background thread so that the callback (and training)
 never waits on disk; `close()` drains it, on every exit path. metrics.csv rows carry
-wall_seconds, the run's elapsed time (summed over resumed segments).
+wall_seconds, the run's elapsed time (summed over resumed segments). The same scalars go
+to seed_<i>/tensorboard/ (tensorboardX's writer; one TensorBoard run per seed, at the
+env step), so that `tensorboard --logdir RUN_DIR` shows the seeds side by side.
 
 Layer: tools.
 """
@@ -20,6 +23,7 @@ from pathlib import Path
 from typing import Sequence
 
 import numpy as np
+from tensorboardX import SummaryWriter
 from tqdm import tqdm
 
 from cosil_jax.checkpoint import CheckpointWriter, latest_step
@@ -72,6 +76,7 @@ class RunReporter:
         self._steps = [resumed_at_steps] * len(seeds)
         self._success = [math.nan] * len(seeds)
         self._csv = [None] * len(seeds)
+        self._events = [None] * len(seeds)
         self.last_checkpoint = [latest_step(self.seed_dir(i) / "checkpoints") for i in range(len(seeds))]
         self.stop_requested = False
         self.closed = False
@@ -144,6 +149,13 @@ class RunReporter:
         handle, writer = self._csv[i]
         writer.writerow(row)
         handle.flush()
+        if self._events[i] is None:
+            self._events[i] = SummaryWriter(str(self.seed_dir(i) / "tensorboard"))
+        step = int(row["env_steps"])
+        for name, value in row.items():
+            if name != "env_steps":
+                self._events[i].add_scalar(name, value, global_step=step)
+        self._events[i].flush()
 
     def _write_checkpoints(self) -> None:
         while True:
@@ -172,4 +184,8 @@ class RunReporter:
             if entry is not None:
                 entry[0].close()
         self._csv = [None] * len(self.seeds)
+        for events in self._events:
+            if events is not None:
+                events.close()
+        self._events = [None] * len(self.seeds)
         self._bar.close()

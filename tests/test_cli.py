@@ -164,3 +164,37 @@ def test_real_ctrl_c_stops_a_running_train(tmp_path):
     assert step is not None and step < 160 * 400
     rows = _rows(out / "seed_0" / "metrics.csv")
     assert float(rows[-1]["env_steps"]) >= step
+
+
+def _tensorboard_scalars(directory):
+    """{tag: [(step, value)]} read back from the event files (TFRecord framing: an 8-byte
+    length, its 4-byte CRC, the Event proto, its 4-byte CRC)."""
+    import struct
+
+    from tensorboardX.proto import event_pb2
+
+    scalars = {}
+    for path in sorted(directory.glob("events.out.tfevents.*")):
+        data = path.read_bytes()
+        offset = 0
+        while offset < len(data):
+            (length,) = struct.unpack("<Q", data[offset:offset + 8])
+            event = event_pb2.Event.FromString(data[offset + 12: offset + 12 + length])
+            offset += 12 + length + 4
+            for value in event.summary.value:
+                scalars.setdefault(value.tag, []).append((event.step, value.simple_value))
+    return scalars
+
+
+def test_tensorboard_events_hold_the_metrics_rows_per_seed(tmp_path, tiny_state):
+    keys = [jax.random.PRNGKey(0), jax.random.PRNGKey(1)]
+    reporter = RunReporter(tmp_path, keys, [0, 1], total_env_steps=100, progress_every=1, show_progress=False)
+    for step, success in ((50, 0.25), (100, 0.75)):
+        for i, key in enumerate(keys):
+            reporter._evaluation(key, step // 50 - 1, {"env_steps": step, "eval/success": success + i / 10}, tiny_state)
+    reporter.close()
+    for i in (0, 1):
+        scalars = _tensorboard_scalars(tmp_path / f"seed_{i}" / "tensorboard")
+        assert scalars["eval/success"] == [(50, pytest.approx(0.25 + i / 10)), (100, pytest.approx(0.75 + i / 10))]
+        assert [step for step, _ in scalars["wall_seconds"]] == [50, 100]
+        assert "env_steps" not in scalars  # it is the step axis
