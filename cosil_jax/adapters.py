@@ -5,8 +5,9 @@ an expert function make a cosil-jax env.
     env = cj.from_brax(brax_env, observe=..., expert=..., max_episode_steps=1000)
     cj.register_env("cartpole_p", lambda: env)        # then env.name: cartpole_p in a config
 
-The base env's observation is the privileged state s; the agent sees observe(s), and
-mu(s) = expert(s) is the expert's action (an int32 index for discrete actions). The
+The base env's observation is the privileged state s (or holds it: `privileged` picks
+it out); the agent sees observe(base observation), and mu(s) = expert(s) is the
+expert's action (an int32 index for discrete actions). The
 adapter also carries the episode's step count and truncates at max_episode_steps.
 
 Layer: pieces.
@@ -52,7 +53,7 @@ class SizedEnv(Env):
 
 
 class PartiallyObserved(SizedEnv):
-    """A cosil-jax env over a base env whose obs is the full state."""
+    """A cosil-jax env over a base env whose obs is the full state, or holds it."""
 
     def __init__(self, base, observe: Callable, expert: Callable, max_episode_steps: int,
                  success: Optional[Callable] = None, discrete: Optional[bool] = None,
@@ -67,7 +68,8 @@ class PartiallyObserved(SizedEnv):
         self.max_episode_steps = int(max_episode_steps)
         self.discrete = bool(getattr(base, "discrete", False) if discrete is None else discrete)
         base_obs = jnp.zeros(int(base.observation_size))
-        self._state_size = int(jax.eval_shape(self.privileged, base_obs).shape[-1])
+        state = jax.eval_shape(self.privileged, base_obs)
+        self._state_size, self.state_dtype = int(state.shape[-1]), state.dtype
         observed = jax.eval_shape(observe, base_obs)
         self._observation_size = int(observed.shape[-1])
         self.observation_dtype = observed.dtype

@@ -5,7 +5,7 @@ share, so it lives below both.
 
 Layer: types.
 """
-from typing import NamedTuple
+from typing import NamedTuple, Optional
 
 import jax
 
@@ -20,3 +20,6 @@ class Batch(NamedTuple):
     terminal: jax.Array  # [T+1, B]; true termination, not time-out
     expert_action: jax.Array  # [T+1, B, A]; mu(s_t)
     length: jax.Array  # [B]; n, the number of transitions
+    # [P] flat indices of the valid rows t <= n (cosil_jax/packing.py), set by the learner
+    # when the per-step layers run on them alone; None: on every row.
+    rows: Optional[jax.Array] = None

@@ -25,19 +25,29 @@ def bucket_sizes(max_rows: int, num_buckets: int) -> tuple[int, ...]:
     return tuple(sorted({-(-max_rows * (k + 1) // num_buckets) for k in range(num_buckets)}))
 
 
-def length_bucketed(fn: Callable, sizes: Sequence[int], rows_needed: Callable) -> Callable:
-    """Wraps fn(rows, *args) -> out (rows static) into f(*args) -> out.
+def pack_sizes(rows: int, batch_size: int, num_buckets: int) -> tuple[int, ...]:
+    """num_buckets counts of valid rows spaced evenly up to all rows x batch_size
+    (cosil_jax/packing.py); the largest is every row, which packs nothing."""
+    return bucket_sizes(rows * batch_size, num_buckets)
 
-    rows_needed(*args) is a scalar: the fewest rows that lose no data for these args.
+
+def length_bucketed(fn: Callable, sizes: Sequence, rows_needed: Callable) -> Callable:
+    """Wraps fn(size, *args) -> out (size static) into f(*args) -> out.
+
+    A size is an int, or a tuple of ints (several bucketed quantities, such as rows and
+    packed rows). rows_needed(*args) is the least size (a scalar, or a tuple alike)
+    that loses no data for these args. The first size, in the order given, that is at
+    least that in every component runs; the last size must fit every input.
     """
     sizes = tuple(sizes)
     if len(sizes) == 1:
         return partial(fn, sizes[0])
-    branches = [partial(fn, rows) for rows in sizes]
-    size_array = jnp.asarray(sizes)
+    branches = [partial(fn, size) for size in sizes]
+    size_array = jnp.asarray(sizes).reshape(len(sizes), -1)
 
     def pick(needed):
-        return jnp.minimum(jnp.searchsorted(size_array, needed, side="left"), len(sizes) - 1)
+        fits = jnp.all(size_array >= jnp.reshape(jnp.asarray(needed), (1, -1)), axis=1)
+        return jnp.where(jnp.any(fits), jnp.argmax(fits), len(sizes) - 1)
 
     @custom_vmap
     def bucketed(*args):
@@ -48,7 +58,7 @@ def length_bucketed(fn: Callable, sizes: Sequence[int], rows_needed: Callable) -
         args = jax.tree.map(
             lambda x, b: x if b else jnp.broadcast_to(x, (axis_size,) + jnp.shape(x)), args, tuple(in_batched)
         )
-        index = pick(jnp.max(jax.vmap(rows_needed)(*args)))
+        index = pick(jax.tree.map(lambda n: jnp.max(n, axis=0), jax.vmap(rows_needed)(*args)))
         out = lax.switch(index, [jax.vmap(branch) for branch in branches], *args)
         return out, jax.tree.map(lambda _: True, out)
 

@@ -176,10 +176,14 @@ def _train(args) -> int:
 
 
 def _report(code: int, summary, out: Path) -> int:
+    """A finished run's summary: each seed's last evaluation, where the run is, and how
+    to look at it."""
     if code == 0:
-        print(f"done in {summary['wall_seconds']:.0f} s: final eval success {summary['final_eval_success']} "
-              f"return {[round(r, 3) for r in summary['final_eval_return']]}")
-        print(f"run directory: {out}")
+        print(f"\ndone in {summary['wall_seconds']:.0f} s; the last evaluation of each seed:")
+        for seed, success, ret in zip(summary["seeds"], summary["final_eval_success"], summary["final_eval_return"]):
+            print(f"  seed {seed}: success {success:.2f}, return {ret:.2f}")
+        print(f"run directory: {out}  (metrics.csv and checkpoints per seed, summary.json)")
+        print(f"curves: tensorboard --logdir {out}")
     return code
 
 

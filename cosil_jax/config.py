@@ -94,6 +94,11 @@ class TrainConfig:
     # Sequences are cut to the smallest of this many equal length buckets that holds the
     # longest sampled episode; 1 pads every sequence to the full episode length.
     length_buckets: int = 4
+    # Within a length bucket, the per-step layers (encoders, heads) run on the valid rows
+    # only, packed to the smallest of this many equal buckets of the batch's total
+    # length that holds it (cosil_jax/packing.py); 1 runs them on every row. Each bucket
+    # is another compiled variant of the update.
+    pack_buckets: int = 1
 
 
 @dataclasses.dataclass(frozen=True)

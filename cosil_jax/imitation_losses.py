@@ -30,7 +30,8 @@ def make_imitation_loss(networks: Networks, cfg: AlgoConfig):
     def loss(trainable: Trainable, targets: Targets, batch: Batch, key: jax.Array, progress=0.0):
         batch_size = batch.reward.shape[1]
         out, _ = networks.actor(
-            trainable.actor, previous_actions(batch.action), batch.obs, networks.initial_carry((batch_size,))
+            trainable.actor, previous_actions(batch.action), batch.obs, networks.initial_carry((batch_size,)),
+            batch.rows,
         )
         # Every observed step t < n has a label mu(s_t), so rows 0..n-1 carry the loss.
         d = policy_divergence(networks.discrete, cfg.divergence, batch.expert_action, out)

@@ -14,10 +14,11 @@ import jax.numpy as jnp
 import optax
 
 from cosil_jax.algorithms import get_algorithm
-from cosil_jax.bucketing import bucket_sizes, length_bucketed
+from cosil_jax.bucketing import bucket_sizes, length_bucketed, pack_sizes
 from cosil_jax.config import Config
 from cosil_jax.losses import Batch, Targets, Trainable
 from cosil_jax.networks import Networks
+from cosil_jax.packing import valid_rows
 
 
 class LearnerState(NamedTuple):
@@ -74,10 +75,14 @@ def make_learner(networks: Networks, cfg: Config, max_episode_steps: int) -> Lea
             updates=jnp.zeros((), jnp.int32),
         )
 
-    def update_at(rows: int, state: LearnerState, batch: Batch, key: jax.Array, progress: jax.Array):
+    def update_at(size: tuple[int, int], state: LearnerState, batch: Batch, key: jax.Array, progress: jax.Array):
+        rows, packed = size
         trainable = Trainable(state.actor, state.critic, state.log_alpha)
         targets = Targets(state.target_actor, state.target_critic)
-        grads, metrics = jax.grad(loss_fn, has_aux=True)(trainable, targets, time_major(batch, rows), key, progress)
+        batch = time_major(batch, rows)
+        if packed < rows * batch.length.shape[0]:
+            batch = batch._replace(rows=valid_rows(batch.length, rows, packed))
+        grads, metrics = jax.grad(loss_fn, has_aux=True)(trainable, targets, batch, key, progress)
         actor_step, actor_opt = actor_tx.update(grads.actor, state.actor_opt)
         actor = optax.apply_updates(state.actor, actor_step)
         critic, critic_opt, target_critic = state.critic, state.critic_opt, state.target_critic
@@ -99,11 +104,22 @@ def make_learner(networks: Networks, cfg: Config, max_episode_steps: int) -> Lea
                 delayed, (actor, actor_opt, target_actor, target_critic),
                 (state.actor, state.actor_opt, state.target_actor, state.target_critic))
         metrics = dict(metrics, sequence_rows=jnp.float32(rows))  # the bucket this update paid for
+        if cfg.train.pack_buckets > 1:
+            metrics["packed_rows"] = jnp.float32(packed)  # the per-step layers' rows
         return LearnerState(actor, critic, target_actor, target_critic, log_alpha, actor_opt, critic_opt,
                             alpha_opt, state.updates + 1), metrics
 
-    # A batch of single transitions has two rows (t, t+1); episodes are cut to buckets.
-    sizes = ((2,) if cfg.train.sample == "transitions"
-             else bucket_sizes(max_episode_steps + 1, cfg.train.length_buckets))
-    update = length_bucketed(update_at, sizes, rows_needed=lambda state, batch, key, progress: jnp.max(batch.length) + 1)
+    # A batch of single transitions has two rows (t, t+1); episodes are cut to buckets of
+    # rows (the recurrence's), and within each the per-step layers' rows to buckets of the
+    # batch's total length (train.pack_buckets; 1 packs nothing).
+    batch_size = cfg.train.batch_size
+    row_sizes = ((2,) if cfg.train.sample == "transitions"
+                 else bucket_sizes(max_episode_steps + 1, cfg.train.length_buckets))
+    pack_buckets = 1 if cfg.train.sample == "transitions" else cfg.train.pack_buckets
+    sizes = [(rows, packed) for rows in row_sizes for packed in pack_sizes(rows, batch_size, pack_buckets)]
+
+    def needed(state, batch, key, progress):
+        return jnp.max(batch.length) + 1, jnp.sum(batch.length + 1)
+
+    update = length_bucketed(update_at, sizes, rows_needed=needed)
     return Learner(init=init, update=update)

@@ -149,9 +149,9 @@ def make_actor_critic_loss(networks: Networks, cfg: AlgoConfig, bonus: Bonus,
     c_bar = bonus.target(cfg, networks.action_size, networks.discrete)
     terms = _discrete_terms(bonus) if networks.discrete else _continuous_terms(bonus, cfg.divergence)
 
-    def q_of(params, hs):
+    def q_of(params, hs, rows):
         """Twin Q at given actions, or over all actions (action None, discrete)."""
-        return lambda action: networks.q_all(params, hs) if action is None else networks.q(params, hs, action)
+        return lambda action: networks.q_all(params, hs, rows) if action is None else networks.q(params, hs, action, rows)
 
     def loss(trainable: Trainable, targets: Targets, batch: Batch, key: jax.Array, progress=0.0):
         batch_size = batch.reward.shape[1]
@@ -159,19 +159,20 @@ def make_actor_critic_loss(networks: Networks, cfg: AlgoConfig, bonus: Bonus,
         prev_action = previous_actions(batch.action)
         alpha = jnp.exp(trainable.log_alpha)
 
+        rows = batch.rows
         hs_pi, _ = networks.actor_hidden(
-            trainable.actor, prev_action, batch.obs, networks.initial_carry((batch_size,))
+            trainable.actor, prev_action, batch.obs, networks.initial_carry((batch_size,)), rows
         )
-        out = networks.policy(trainable.actor, hs_pi)
+        out = networks.policy(trainable.actor, hs_pi, rows)
         key_pi, key_next = jax.random.split(key)
-        hs_q = networks.critic_hidden(trainable.critic, prev_action, batch.obs)
-        hs_target = networks.critic_hidden(targets.critic, prev_action, batch.obs)
+        hs_q = networks.critic_hidden(trainable.critic, prev_action, batch.obs, rows)
+        hs_target = networks.critic_hidden(targets.critic, prev_action, batch.obs, rows)
         # The actor's terms see the critic with its parameters and hidden states held fixed.
-        c_pi, q_pi = terms(out, key_pi, batch.expert_action, q_of(sg(trainable.critic), sg(hs_q)))
+        c_pi, q_pi = terms(out, key_pi, batch.expert_action, q_of(sg(trainable.critic), sg(hs_q), rows))
         # Row t+1 of the same actor pass is pi(h_{t+1}), compared with mu(s_{t+1}) (not mu(s_t)).
-        c_next, q_next = terms(sg(out), key_next, batch.expert_action, q_of(targets.critic, hs_target))
+        c_next, q_next = terms(sg(out), key_next, batch.expert_action, q_of(targets.critic, hs_target, rows))
 
-        q = networks.q(trainable.critic, hs_q, batch.action)[:, :-1]
+        q = networks.q(trainable.critic, hs_q, batch.action, rows)[:, :-1]
         v_next = q_next - sg(alpha) * c_next
         y = sg(batch.reward[:-1] + gamma * (1.0 - batch.terminal[:-1]) * v_next[1:])
         critic_loss = twin_q_loss(q, y, mask)
@@ -181,7 +182,7 @@ def make_actor_critic_loss(networks: Networks, cfg: AlgoConfig, bonus: Bonus,
         il_loss, d_il = 0.0, None
         if networks.has_il_head:
             d_il = policy_divergence(networks.discrete, cfg.divergence, batch.expert_action,
-                                     networks.il_policy(trainable.actor, hs_pi))
+                                     networks.il_policy(trainable.actor, hs_pi, rows))
             il_loss = masked_mean(d_il[:-1], mask)
             metrics["il_divergence"] = il_loss
             d_il = sg(d_il)

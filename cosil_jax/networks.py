@@ -16,6 +16,7 @@ from jax import lax
 from cosil_jax.config import NetworkConfig
 from cosil_jax.encoders import OBS_ENCODERS
 from cosil_jax.gru import gru_scan
+from cosil_jax.packing import per_step
 from cosil_jax.precision import MATMUL_DTYPES, dot_general_for, matmul
 
 LOG_STD_MIN, LOG_STD_MAX = -20.0, 2.0
@@ -83,9 +84,8 @@ class GRU(nn.Module):
     matmul_dtype: str = "float32"
 
     @nn.compact
-    def __call__(self, xs, carry):
-        flat, unflatten = flatten_leading(xs)
-        x_proj = unflatten(dense(3 * self.size, self.matmul_dtype, name="input")(flat))
+    def __call__(self, xs, carry, rows=None):
+        x_proj = per_step(dense(3 * self.size, self.matmul_dtype, name="input"), xs, rows=rows)
         w_h = self.param("hidden_kernel", orthogonal, (self.size, 3 * self.size))
         b_h = self.param("hidden_bias", nn.initializers.zeros, (3 * self.size,))
         hs = gru_scan(w_h, b_h, x_proj, carry, MATMUL_DTYPES[self.matmul_dtype])
@@ -107,9 +107,8 @@ class LSTM(nn.Module):
     matmul_dtype: str = "float32"
 
     @nn.compact
-    def __call__(self, xs, carry):
-        flat, unflatten = flatten_leading(xs)
-        x_proj = unflatten(dense(4 * self.size, self.matmul_dtype, name="input")(flat))
+    def __call__(self, xs, carry, rows=None):
+        x_proj = per_step(dense(4 * self.size, self.matmul_dtype, name="input"), xs, rows=rows)
         w_h = self.param("hidden_kernel", orthogonal, (self.size, 4 * self.size))
         dtype = MATMUL_DTYPES[self.matmul_dtype]
 
@@ -129,9 +128,9 @@ class Memoryless(nn.Module):
     matmul_dtype: str = "float32"
 
     @nn.compact
-    def __call__(self, xs, carry):
-        x, unflatten = flatten_leading(xs)
-        return unflatten(nn.relu(dense(self.features, self.matmul_dtype)(x))), carry
+    def __call__(self, xs, carry, rows=None):
+        layer = dense(self.features, self.matmul_dtype)
+        return per_step(lambda x: nn.relu(layer(x)), xs, rows=rows), carry
 
 
 class RecurrentEncoder(nn.Module):
@@ -152,12 +151,15 @@ class RecurrentEncoder(nn.Module):
             self.action_embed = dense(c.action_embed, c.matmul_dtype)
             self.core = (GRU if c.rnn == "gru" else LSTM)(c.rnn_size, c.matmul_dtype)
 
-    def __call__(self, prev_action, obs, carry):
-        (a, unflatten), (o, _) = flatten_leading(prev_action), flatten_leading(obs)
-        x = nn.relu(self.obs_embed(o.astype(jnp.float32)))
-        if self.config.rnn != "none":
-            x = jnp.concatenate([nn.relu(self.action_embed(a)), x], -1)
-        return self.core(unflatten(x), carry)
+    def __call__(self, prev_action, obs, carry, rows=None):
+        """rows: the valid rows of a batch (cosil_jax/packing.py), or None for all."""
+        def embed(a, o):
+            x = nn.relu(self.obs_embed(o.astype(jnp.float32)))
+            if self.config.rnn != "none":
+                x = jnp.concatenate([nn.relu(self.action_embed(a)), x], -1)
+            return x
+
+        return self.core(per_step(embed, prev_action, obs, rows=rows), carry, rows)
 
 
 class GaussianHead(nn.Module):
@@ -251,37 +253,43 @@ class Networks(NamedTuple):
         zeros = jnp.zeros(batch_shape + (config.rnn_size,))
         return (zeros, zeros) if config.rnn == "lstm" else zeros
 
-    def actor(self, params, prev_action, obs, carry):
+    # Every method below takes `rows`: a batch's valid rows (cosil_jax/packing.py), on
+    # which alone the per-step layers then run (zeros elsewhere); None runs all rows.
+
+    def actor(self, params, prev_action, obs, carry, rows=None):
         """Policy parameters over a sequence ((mean, log_std), or logits when discrete),
         and the final RNN carry."""
-        hs, carry = self.actor_hidden(params, prev_action, obs, carry)
-        return self.policy(params, hs), carry
+        hs, carry = self.actor_hidden(params, prev_action, obs, carry, rows)
+        return self.policy(params, hs, rows), carry
 
-    def actor_hidden(self, params, prev_action, obs, carry):
+    def actor_hidden(self, params, prev_action, obs, carry, rows=None):
         """The actor's RNN states h_t over a sequence, and the final carry."""
-        return self.actor_encoder.apply(params["encoder"], prev_action, obs, carry)
+        return self.actor_encoder.apply(params["encoder"], prev_action, obs, carry, rows)
 
-    def policy(self, params, hs):
-        return self.policy_head.apply(params["head"], hs)
+    def policy(self, params, hs, rows=None):
+        return per_step(lambda h: self.policy_head.apply(params["head"], h), hs, rows=rows)
 
-    def il_policy(self, params, hs):
+    def il_policy(self, params, hs, rows=None):
         """pi_IL(h) of ADVISOR, in the same form as `policy`."""
-        return self.il_head.apply(params["il_head"], hs)
+        return per_step(lambda h: self.il_head.apply(params["il_head"], h), hs, rows=rows)
 
-    def critic_hidden(self, params, prev_action, obs):
+    def critic_hidden(self, params, prev_action, obs, rows=None):
         batch_shape = obs.shape[1:-1]
-        hs, _ = self.critic_encoder.apply(params["encoder"], prev_action, obs, self.initial_carry(batch_shape))
+        hs, _ = self.critic_encoder.apply(params["encoder"], prev_action, obs, self.initial_carry(batch_shape), rows)
         return hs
 
-    def q(self, params, hs, action):
+    def q(self, params, hs, action, rows=None):
         """Twin Q(h, a) [2, ...]; for discrete actions `action` is one-hot."""
         if self.discrete:
-            return jnp.sum(self.q_all(params, hs) * action, axis=-1)
-        return self.q_head.apply(params["head"], hs, action)
+            return jnp.sum(self.q_all(params, hs, rows) * action, axis=-1)
+        # The twin axis leads the head's output; per_step wants the rows first.
+        q = per_step(lambda h, a: jnp.moveaxis(self.q_head.apply(params["head"], h, a), 0, -1), hs, action, rows=rows)
+        return jnp.moveaxis(q, -1, 0)
 
-    def q_all(self, params, hs):
+    def q_all(self, params, hs, rows=None):
         """Discrete only: twin Q(h) over every action, [2, ..., A]."""
-        return self.q_head.apply(params["head"], hs)
+        q = per_step(lambda h: jnp.moveaxis(self.q_head.apply(params["head"], h), 0, 1), hs, rows=rows)
+        return jnp.moveaxis(q, -2, 0)
 
 
 def make_networks(config: NetworkConfig, obs_size: int, action_size: int, discrete: bool = False,

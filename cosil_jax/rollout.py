@@ -67,8 +67,9 @@ def reset_where(env, done, state, key):
 
 
 def is_host_env(env) -> bool:
-    """Whether env's instances live in Python (cosil_jax/bridge.py), outside any saved state."""
-    return hasattr(env, "release")
+    """Whether env's instances live in Python (cosil_jax/bridge.py), outside any saved
+    state. Wrappers (cosil_jax/adapters.py) pass their inner env's backend on."""
+    return getattr(env, "backend", None) == "host"
 
 
 def release(env, state):

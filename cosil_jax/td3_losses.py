@@ -46,18 +46,19 @@ def make_td3_loss(networks: Networks, cfg: AlgoConfig):
         mask = transition_mask(batch)
         prev_action = previous_actions(batch.action)
         carry = networks.initial_carry((batch_size,))
-        (mean, _), _ = networks.actor(trainable.actor, prev_action, batch.obs, carry)
-        (target_mean, _), _ = networks.actor(targets.actor, prev_action, batch.obs, carry)
-        hs_q = networks.critic_hidden(trainable.critic, prev_action, batch.obs)
-        hs_target = networks.critic_hidden(targets.critic, prev_action, batch.obs)
+        rows = batch.rows
+        (mean, _), _ = networks.actor(trainable.actor, prev_action, batch.obs, carry, rows)
+        (target_mean, _), _ = networks.actor(targets.actor, prev_action, batch.obs, carry, rows)
+        hs_q = networks.critic_hidden(trainable.critic, prev_action, batch.obs, rows)
+        hs_target = networks.critic_hidden(targets.critic, prev_action, batch.obs, rows)
 
         next_action = smoothed_target_action(key, target_mean, cfg)
-        q_next = jnp.min(networks.q(targets.critic, hs_target, next_action), axis=0)
+        q_next = jnp.min(networks.q(targets.critic, hs_target, next_action, rows), axis=0)
         y = sg(batch.reward[:-1] + gamma * (1.0 - batch.terminal[:-1]) * q_next[1:])
-        q = networks.q(trainable.critic, hs_q, batch.action)[:, :-1]
+        q = networks.q(trainable.critic, hs_q, batch.action, rows)[:, :-1]
         critic_loss = twin_q_loss(q, y, mask)
 
-        q_pi = networks.q(sg(trainable.critic), sg(hs_q), tanh_gaussian_mode(mean))[0]
+        q_pi = networks.q(sg(trainable.critic), sg(hs_q), tanh_gaussian_mode(mean), rows)[0]
         actor_loss = masked_mean(-q_pi[:-1], mask)
         metrics = {
             "critic_loss": critic_loss,

@@ -54,6 +54,9 @@ def validate(cfg: Config) -> None:
     _require(cfg.network.obs_encoder in OBS_ENCODERS,
              f"network.obs_encoder must be one of {', '.join(OBS_ENCODERS)}, got {cfg.network.obs_encoder!r}")
     reads = ENCODER_INPUT_SIZE.get(cfg.network.obs_encoder)
+    _require(reads is None or not cfg.env.observe_state,
+             f"network.obs_encoder {cfg.network.obs_encoder} reads images, and with env.observe_state the "
+             f"observation is the privileged state, a flat vector: use network.obs_encoder: mlp")
     _require(reads is None or getattr(spec, "observation_size", reads) == reads,
              f"network.obs_encoder {cfg.network.obs_encoder} reads observations of size {reads}; "
              f"{cfg.env.name} gives {getattr(spec, 'observation_size', None)}")
@@ -80,7 +83,7 @@ def validate(cfg: Config) -> None:
              f"valid for it: {', '.join(sorted(n for n, al in ALGORITHMS.items() if al.discrete))}")
     t = cfg.train
     for key in ("total_env_steps", "num_envs", "steps_per_iteration", "batch_size", "eval_every",
-                "num_eval_episodes", "length_buckets", "buffer_size"):
+                "num_eval_episodes", "length_buckets", "pack_buckets", "buffer_size"):
         _require(getattr(t, key) > 0, f"train.{key} must be positive, got {getattr(t, key)}")
     _require(t.sample in ("episodes", "transitions"),
              f"train.sample must be 'episodes' or 'transitions', got {t.sample!r}")

@@ -44,7 +44,7 @@ class GridState(NamedTuple):
     pos: jax.Array  # [2] int32 (x, y)
     dir: jax.Array  # [] int32
     target: jax.Array  # [2] int32: the cell that succeeds (Memory: before the match; Crossing: the goal)
-    trap: jax.Array  # [2] int32: the cell that fails (Memory: before the other object), (-1, -1) if none
+    trap: jax.Array  # [2] int32: the cell that fails (Memory: before the other object); Crossing: (0, 0), a wall
     distance: jax.Array  # [W, H] int32 moves from each cell to the target (for the expert)
 
 

@@ -9,8 +9,9 @@ broadcasts the two flags into the 84x84x3 tensor of the paper. The privileged st
 the gripper's fingertip position and openness, the holding flag, both blocks' positions
 and which block is movable (block_picking_sim.STATE_FIELDS); the expert reads it.
 
-Expert (waypoints from the state, in jnp): open and rise to HOVER_Z while centring over
-the movable block, descend to GRASP_Z, close, then lift while holding.
+Expert (waypoints from the state, in jnp): open and go to HOVER_Z (down from the start
+at 0.2 m) while centring over the movable block, descend to GRASP_Z, close, then lift
+while holding.
 
 Layer: pieces.
 """

@@ -11,8 +11,9 @@ while an arm would need inverse kinematics that can fail near the workspace's ed
 and its mass and contacts are what lifting and "feeling" need.
 
 Action in [-1, 1]^4, mapped as the reference: openness g = (a0 + 1) / 2 (absolute, 0
-closed, 1 open) and (dx, dy, dz) = 0.05 (a1, a2, a3) metres, the fingertips' centre
-kept inside the workspace x [0.3, 0.7], y [-0.2, 0.2], z [0.01, 0.25]. An episode ends
+closed, 1 open) and (dx, dy, dz) = 0.05 (a1, a2, a3) metres from where the fingertips'
+centre is, the target clipped to the workspace x [0.3, 0.7], y [-0.2, 0.2], z [0.01, 0.25]
+(the palm's constraint pulls toward it with at most 60 N, so a block can stop it). An episode ends
 on success (the movable block's centre above LIFT_HEIGHT, reward 1) or after 50 steps.
 
 Observation, one float32 vector: the height map (84 x 84, metres above the table,
@@ -36,6 +37,9 @@ BLOCK_HALF = 0.02
 LIFT_HEIGHT = 0.1  # the movable block's centre above this: picked (it rests at 0.02)
 MAX_HEIGHT = 0.2  # the height map's clip
 FINGER_OPEN = 0.045  # each finger's distance from the centre line when fully open (m)
+# Closed on a block each finger stands at its half-width plus the finger's half-thickness
+# (0.025 m) from the centre line; fingers nearer than this hold nothing between them.
+GRASP_MIN_OPENING = 0.015
 FINGER_HALF = (0.01, 0.005, 0.03)  # finger box half extents (x, y: its thickness, z)
 PALM_HALF = (0.02, 0.06, 0.01)  # (x, y, z)
 SUBSTEPS = 24  # 240 Hz physics: 0.1 s per action
@@ -123,9 +127,13 @@ class BlockPickingSim:
         return np.asarray(pos) - [0, 0, self.tip_offset]
 
     def _holding(self) -> bool:
-        """Both fingers touch the same block: a grasp (of either block; only lifting tells
-        whether it moves)."""
+        """A grasp (of either block; only lifting tells whether it moves): both fingers
+        touch the same block and stand apart by about its width, held there by it. A
+        closed gripper's fingers coincide, so touching a block with them is no grasp."""
         p, c = self.p, self.client
+        opening = [p.getJointState(self.gripper, j, physicsClientId=c)[0] for j in (0, 1)]
+        if min(opening) < GRASP_MIN_OPENING:
+            return False
         return any(all(p.getContactPoints(self.gripper, block, j, -1, physicsClientId=c) for j in (0, 1))
                    for block in self.blocks)
 
@@ -161,7 +169,9 @@ class BlockPickingSim:
         p, c = self.p, self.client
         a = np.clip(np.asarray(action, np.float64), -1.0, 1.0)
         self.openness = (a[0] + 1.0) / 2.0
-        start = self.target
+        # Moves are relative to where the fingertips are, not to the last command, so a
+        # gripper stopped by a block does not wind its target up against it.
+        start = self._tip()
         self.target = np.clip(start + STEP_METRES * a[1:], WORKSPACE_LOW, WORKSPACE_HIGH)
         for j in (0, 1):
             p.setJointMotorControl2(self.gripper, j, p.POSITION_CONTROL, targetPosition=self.openness * FINGER_OPEN,

@@ -57,15 +57,43 @@ def test_same_seed_same_episode_and_the_movable_block_from_the_seed():
         s.close()
 
 
-def test_height_map_shows_both_blocks_and_the_table(scene):
-    obs, _ = scene.reset(seed=0)
-    heights = obs[: sim.IMAGE * sim.IMAGE].reshape(sim.IMAGE, sim.IMAGE)
-    assert 0.0 <= heights.min() and heights.max() <= sim.MAX_HEIGHT
-    # Cells near the table read 0; the two 4 cm blocks read about 0.04 m (two blocks of
-    # about 7x7 pixels at 0.46 m across 84 pixels); the gripper, higher, is nearer the camera.
-    block_cells = np.sum(np.abs(heights - 2 * sim.BLOCK_HALF) < 0.005)
-    assert 2 * 25 <= block_cells <= 2 * 80
-    assert np.mean(heights < 1e-3) > 0.8
+def _pixel(scene, point):
+    """(row, column) of a world point in the camera image, from the scene's own view and
+    projection matrices (pybullet's are column-major)."""
+    view = np.asarray(scene._view).reshape(4, 4).T
+    projection = np.asarray(scene._projection).reshape(4, 4).T
+    clip = projection @ view @ np.append(point, 1.0)
+    x, y = clip[:2] / clip[3]
+    return int((1 - y) / 2 * sim.IMAGE), int((x + 1) / 2 * sim.IMAGE)
+
+
+def test_height_map_shows_both_blocks_where_they_are(scene):
+    for seed in (0, 1, 2):
+        obs, _ = scene.reset(seed=seed)
+        heights = obs[: sim.IMAGE * sim.IMAGE].reshape(sim.IMAGE, sim.IMAGE)
+        s = state(obs)
+        assert 0.0 <= heights.min() and heights.max() <= sim.MAX_HEIGHT
+        for block in (s[5:8], s[8:11]):  # a block's top, 4 cm up, sits where the camera projects it
+            row, col = _pixel(scene, block + [0, 0, sim.BLOCK_HALF])
+            assert heights[row, col] == pytest.approx(2 * sim.BLOCK_HALF, abs=2e-3)
+        # The two 4 cm blocks cover about 7x7 pixels each (0.46 m across 84 pixels); the
+        # table, most of the image, reads 0; the gripper, higher, is nearer the camera.
+        assert 2 * 25 <= np.sum(np.abs(heights - 2 * sim.BLOCK_HALF) < 0.005) <= 2 * 80
+        assert np.mean(heights < 1e-3) > 0.8
+
+
+def test_a_closed_gripper_pressing_on_a_block_holds_nothing(scene):
+    obs, _ = scene.reset(seed=11)
+    block = state(obs)[5:8]
+    for _ in range(8):
+        tip = state(obs)[:3]
+        obs, *_ = scene.step(act(0.0, *np.clip(block[:2] - tip[:2], -0.05, 0.05), np.clip(0.1 - tip[2], -0.05, 0.05)))
+    for _ in range(3):  # down onto the block's top, fingers closed
+        obs, *_ = scene.step(act(0.0, dz=-0.05))
+    assert state(obs)[2] > 2 * sim.BLOCK_HALF - 0.005  # stopped on the block, not beside it
+    assert state(obs)[4] == 0.0 and obs[sim.IMAGE * sim.IMAGE] == 0.0
+    obs, *_ = scene.step(act(0.0, dz=0.05))  # the move counts from where the tip is, not from the command
+    assert state(obs)[2] > 2 * sim.BLOCK_HALF + 0.04
 
 
 def _grasp_and_lift(scene, which: str):
@@ -150,8 +178,12 @@ def test_two_worker_processes_equal_stepping_in_process_bit_for_bit():
     obs, reward, done, success, privileged = here
     assert obs.dtype == np.uint8 and obs.shape == (40, 3, sim.IMAGE * sim.IMAGE + 2)
     assert privileged.shape == (40, 3, sim.STATE_SIZE) and env.state_size == sim.STATE_SIZE
-    assert np.sum(done) >= 1 and np.all(success == (reward > 0))
-    # The agent's flags are the state's holding flag and the reward of the step before.
+    assert np.sum(done) >= 1
+    # Success exactly when the movable block is above the lift height (from the state).
+    movable_z = np.where(privileged[..., 11] > 0.5, privileged[..., 10], privileged[..., 7])
+    np.testing.assert_array_equal(success > 0, movable_z > sim.LIFT_HEIGHT)
+    assert np.sum(success) >= 1
+    # The agent's flags are the state's holding flag and the reward of the same step.
     np.testing.assert_array_equal(obs[..., -2], privileged[..., 4].astype(np.uint8))
     np.testing.assert_array_equal(obs[..., -1], reward.astype(np.uint8))
 

@@ -163,5 +163,5 @@ def test_time_limit_is_a_truncation(run):
 def test_env_properties_and_registry(car_flag):
     assert (car_flag.observation_size, car_flag.state_size, car_flag.action_size) == (3, 3, 1)
     assert car_flag.discrete is False and car_flag.max_episode_steps == 160
-    with pytest.raises(ValueError, match="registered: bumps_1d, bumps_2d, car_flag"):
+    with pytest.raises(ValueError, match="registered: block_picking, bumps_1d, bumps_2d, car_flag"):
         cj.make_env("car_flagg")

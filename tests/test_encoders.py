@@ -49,6 +49,8 @@ def test_buffer_keeps_views_and_states_as_uint8():
     ({"network.obs_encoder": "resnet"}, "network.obs_encoder must be one of mlp, minigrid_cnn, nature_cnn, got 'resnet'"),
     ({"env.name": "car_flag", "env.kwargs": {}},
      "network.obs_encoder minigrid_cnn reads observations of size 147; car_flag gives 3"),
+    ({"env.observe_state": True, "network.rnn": "none"},
+     "with env.observe_state the observation is the privileged state, a flat vector: use network.obs_encoder: mlp"),
 ])
 def test_encoder_config_errors(overrides, message):
     with pytest.raises(cj.ConfigError, match=message):

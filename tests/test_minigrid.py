@@ -3,8 +3,10 @@
 A layout is copied from minigrid into our state: minigrid generates it (reset with a
 seed), and we read its grid's object types (Grid.encode()[..., 0]), the agent's pose,
 and the end cells (MemoryEnv.success_pos / failure_pos; CrossingEnv's goal) into
-GridEnv.reset_to. Both then take the same random actions; after an episode ends both
-restart the same layout (minigrid: reset with the same seed).
+GridEnv.reset_to. Both then take the same actions; after an episode ends both restart
+the same layout (minigrid: reset with the same seed). Half the layouts get uniformly
+random actions; the other half the expert's, with a random action instead 30% of the
+time, so that episodes also end at the objects and the goal, not only at the time limit.
 """
 import jax
 import jax.numpy as jnp
@@ -24,6 +26,8 @@ LAYOUTS, STEPS = 20, 500
 def reference(task: str, num_crossings: int = 1):
     if task == "memory":
         return minigrid_envs.MemoryEnv(size=13, max_steps=100)
+    if task == "memory_random":
+        return minigrid_envs.MemoryEnv(size=13, random_length=True, max_steps=100)
     return minigrid_envs.CrossingEnv(size=9, num_crossings=num_crossings, obstacle_type=Wall, max_steps=100)
 
 
@@ -76,6 +80,20 @@ def ours_run(env, layout, actions):
     return jax.lax.scan(step, first, actions)[1]
 
 
+def mixed_actions(env, layout, key, steps):
+    """Our expert's actions with a uniformly random one 30% of the time, on the layout."""
+    first = env.reset_to(*layout)
+
+    def step(state, k):
+        k_pick, k_random = jax.random.split(k)
+        action = jnp.where(jax.random.uniform(k_pick) < 0.3, jax.random.randint(k_random, (), 0, 3),
+                           state.info["expert_action"])
+        nxt = env.step(state, action)
+        return jax.tree.map(lambda a, b: jnp.where(nxt.done > 0, a, b), first, nxt), action
+
+    return jax.lax.scan(step, first, jax.random.split(key, steps))[1]
+
+
 CASES = [("memory", {}, MinigridMemory()),
          ("crossing", {"num_crossings": 1}, MinigridCrossing(1)),
          ("crossing", {"num_crossings": 2}, MinigridCrossing(2)),
@@ -84,8 +102,12 @@ CASES = [("memory", {}, MinigridMemory()),
 
 @pytest.mark.parametrize("task,kwargs,env", CASES, ids=["memory_s13", "crossing_n1", "crossing_n2", "crossing_n3"])
 def test_same_views_poses_rewards_and_ends_as_minigrid(task, kwargs, env):
-    rng = np.random.default_rng(0)
-    actions = rng.integers(0, 3, (LAYOUTS, STEPS))
+    actions = np.random.default_rng(0).integers(0, 3, (LAYOUTS, STEPS))
+    for seed in range(1, LAYOUTS, 2):
+        ref = reference(task, **kwargs)
+        ref.reset(seed=seed)
+        actions[seed] = np.asarray(jax.jit(mixed_actions, static_argnums=(0, 3))(
+            env, jax.tree.map(jnp.asarray, copy_layout(ref)), jax.random.key(seed), STEPS))
     refs = [reference_run(task, kwargs, seed, actions[seed]) for seed in range(LAYOUTS)]
     layouts = jax.tree.map(lambda *xs: jnp.stack([jnp.asarray(x) for x in xs]), *[r[0] for r in refs])
     obs, pose, reward, done, trunc = jax.jit(jax.vmap(lambda lay, acts: ours_run(env, lay, acts)))(
@@ -96,8 +118,10 @@ def test_same_views_poses_rewards_and_ends_as_minigrid(task, kwargs, env):
         np.testing.assert_allclose(np.asarray(reward[seed]), rewards, atol=1e-6, err_msg=f"layout {seed}")
         np.testing.assert_array_equal(np.asarray(done[seed]) > 0, dones, err_msg=f"layout {seed}")
         np.testing.assert_array_equal(np.asarray(trunc[seed]) > 0, truncs, err_msg=f"layout {seed}")
-    episodes_ended = sum(int(r[4].sum()) for r in refs)
-    assert episodes_ended >= LAYOUTS  # the runs crossed episode ends, so resets were compared too
+    # Episodes that ended at an object or the goal (done, not truncated): enough that the
+    # ends' rewards and flags were compared, and the restarts after them.
+    terminations = sum(int((r[4] & ~r[5]).sum()) for r in refs)
+    assert terminations >= 5 * LAYOUTS
 
 
 def test_first_view_equals_minigrid_reset():
@@ -131,7 +155,8 @@ def _support(task, kwargs, env, samples):
     return np.mean(theirs, 0), np.mean(ours, 0)
 
 
-@pytest.mark.parametrize("task,kwargs,env", CASES, ids=["memory_s13", "crossing_n1", "crossing_n2", "crossing_n3"])
+@pytest.mark.parametrize("task,kwargs,env", CASES + [("memory_random", {}, MinigridMemory(random_length=True))],
+                         ids=["memory_s13", "crossing_n1", "crossing_n2", "crossing_n3", "memory_s13_random"])
 def test_layout_distribution_matches_minigrid(task, kwargs, env):
     """Over 1500 layouts each, every cell holds a wall, key or ball, the start, and the
     target, as often in ours as in minigrid's (sampling error about 0.013 per cell)."""
@@ -156,6 +181,17 @@ def test_expert_succeeds_in_every_layout(env):
     success, length = jax.jit(jax.vmap(episode))(jax.random.split(jax.random.key(0), 200))
     assert np.all(np.asarray(success) == 1.0)
     assert np.max(np.asarray(length)) < 40  # shortest paths: at most about two corridor lengths plus turns
+
+
+def test_memory_target_is_in_front_of_the_object_that_matches_the_start_room():
+    env = MinigridMemory()
+    grid, pos, direction, target, trap = jax.vmap(env.layout)(jax.random.split(jax.random.key(5), 200))
+    mid = env.size // 2
+    for g, t, p in zip(np.asarray(grid), np.asarray(target), np.asarray(trap)):
+        seen = g[1, mid - 1]
+        beside = lambda cell: g[cell[0], cell[1] - 1] if cell[1] < mid else g[cell[0], cell[1] + 1]  # noqa: E731
+        assert seen in (_minigrid.KEY, _minigrid.BALL)
+        assert beside(t) == seen and beside(p) == _minigrid.KEY + _minigrid.BALL - seen
 
 
 def test_memory_rewards_by_hand():

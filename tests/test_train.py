@@ -46,18 +46,25 @@ def test_vmapped_seeds_equal_seeds_one_by_one(tiny_cfg, tiny_train, tiny_out):
             np.testing.assert_allclose(a[i], b, rtol=2e-4, atol=6e-5)
 
 
-def _learner_and_batch(buckets, lengths):
+def _learner_and_batch(buckets, lengths, packs=1, algo="cosil", discrete=False):
     cfg = cj.load_config("configs/car_flag/cosil.yaml", {
-        "network.rnn_size": 8, "network.head_sizes": [8], "train.length_buckets": buckets})
-    networks = make_networks(cfg.network, 3, 1)
+        "network.rnn_size": 8, "network.head_sizes": [8], "train.length_buckets": buckets,
+        "train.pack_buckets": packs, "train.batch_size": len(lengths), "algo.name": algo})
+    actions = 3 if discrete else 1
+    networks = make_networks(cfg.network, 3, actions, discrete, il_head=algo == "advisor")
     learner = make_learner(networks, cfg, 160)
     k = jax.random.PRNGKey(0)
     n = len(lengths)
+    if discrete:
+        action = jax.nn.one_hot(jax.random.randint(jax.random.fold_in(k, 1), (n, 161), 0, 3), 3)
+        expert = jax.nn.one_hot(jax.random.randint(jax.random.fold_in(k, 3), (n, 161), 0, 3), 3)
+    else:
+        action = jnp.tanh(jax.random.normal(jax.random.fold_in(k, 1), (n, 161, 1)))
+        expert = jnp.ones((n, 161, 1))
     batch = Batch(
-        obs=jax.random.normal(k, (n, 161, 3)), state=jnp.zeros((n, 161, 3)),
-        action=jnp.tanh(jax.random.normal(jax.random.fold_in(k, 1), (n, 161, 1))),
+        obs=jax.random.normal(k, (n, 161, 3)), state=jnp.zeros((n, 161, 3)), action=action,
         reward=jax.random.normal(jax.random.fold_in(k, 2), (n, 161)), terminal=jnp.zeros((n, 161)),
-        expert_action=jnp.ones((n, 161, 1)), length=jnp.asarray(lengths, jnp.int32))
+        expert_action=expert, length=jnp.asarray(lengths, jnp.int32))
     return learner, learner.init(k), batch
 
 
@@ -73,6 +80,38 @@ def test_length_buckets_equal_full_padding(lengths):
     assert float(got[1].pop("sequence_rows")) == (41 if max(lengths) < 41 else 161)
     for a, b in zip(jax.tree.leaves(got), jax.tree.leaves(want)):
         np.testing.assert_allclose(a, b, rtol=1e-5, atol=1e-6)
+
+
+@pytest.mark.parametrize("algo,discrete", [("cosil", False), ("td3", False), ("advisor", True)])
+def test_packed_rows_equal_full_padding(algo, discrete):
+    """Per-step layers on the valid rows only (train.pack_buckets) give the update of
+    full padding: lengths 5, 30, 2 fill 6 + 31 + 3 = 40 of the 3 x 161 rows, so the
+    smallest of 121/242/363/483 packed rows that holds them is 121. (One length bucket,
+    to compile few variants; the actor-critic loss, TD3's, and the discrete heads with
+    ADVISOR's pi_IL head all pass their rows on.)"""
+    lengths = [5, 30, 2]
+    full, state, batch = _learner_and_batch(1, lengths, 1, algo, discrete)
+    packed, _, _ = _learner_and_batch(1, lengths, 4, algo, discrete)
+    key = jax.random.PRNGKey(9)
+    want = jax.jit(full.update)(state, batch, key, 0.5)
+    got = jax.jit(packed.update)(state, batch, key, 0.5)
+    assert float(got[1].pop("packed_rows")) == 121 and float(got[1]["sequence_rows"]) == 161
+    for a, b in zip(jax.tree.leaves(got), jax.tree.leaves(want)):
+        np.testing.assert_allclose(a, b, rtol=1e-5, atol=1e-6)
+
+
+def test_valid_rows_and_per_step_by_hand():
+    from cosil_jax.packing import per_step, valid_rows
+
+    # T = 3 rows, B = 2 episodes of 1 and 0 transitions: rows (t, b) = (0, 0), (0, 1),
+    # (1, 0) are valid, flat t * 2 + b = 0, 1, 2; the fourth slot pads with 6.
+    rows = valid_rows(jnp.array([1, 0]), 3, 4)
+    np.testing.assert_array_equal(rows, [0, 1, 2, 6])
+    x = jnp.arange(12.0).reshape(3, 2, 2)
+    out = per_step(lambda v: (v * 10.0, v[:, :1]), x, rows=rows)
+    np.testing.assert_array_equal(out[0], jnp.where(jnp.array([[1, 1], [1, 0], [0, 0]])[..., None] > 0, x * 10, 0))
+    np.testing.assert_array_equal(out[1][..., 0], [[0.0, 2.0], [4.0, 0.0], [0.0, 0.0]])
+    np.testing.assert_array_equal(per_step(lambda v: v + 1, x), x + 1)
 
 
 def test_length_buckets_under_vmap():
