@@ -11,8 +11,8 @@ while an arm would need inverse kinematics that can fail near the workspace's ed
 and its mass and contacts are what lifting and "feeling" need.
 
 Action in [-1, 1]^4, mapped as the reference: openness g = (a0 + 1) / 2 (absolute, 0
-closed, 1 open) and (dx, dy, dz) = 0.05 (a1, a2, a3) metres from where the fingertips'
-centre is, the target clipped to the workspace x [0.3, 0.7], y [-0.2, 0.2], z [0.01, 0.25]
+closed, 1 open) and (dx, dy, dz) = 0.05 (a1, a2, a3) metres from the fingertips' centre
+(its last target, or where it is if something stopped it), the target clipped to the workspace x [0.3, 0.7], y [-0.2, 0.2], z [0.01, 0.25]
 (the palm's constraint pulls toward it with at most 60 N, so a block can stop it). An episode ends
 on success (the movable block's centre above LIFT_HEIGHT, reward 1) or after 50 steps.
 
@@ -37,12 +37,14 @@ BLOCK_HALF = 0.02
 LIFT_HEIGHT = 0.1  # the movable block's centre above this: picked (it rests at 0.02)
 MAX_HEIGHT = 0.2  # the height map's clip
 FINGER_OPEN = 0.045  # each finger's distance from the centre line when fully open (m)
-# Closed on a block each finger stands at its half-width plus the finger's half-thickness
-# (0.025 m) from the centre line; fingers nearer than this hold nothing between them.
-GRASP_MIN_OPENING = 0.015
+# Closed on a block the fingers' centres stand its width plus a finger's thickness apart
+# (0.05 m; the block need not be centred between them); fingers nearer together than
+# this hold nothing between them.
+GRASP_MIN_GAP = 0.03
 FINGER_HALF = (0.01, 0.005, 0.03)  # finger box half extents (x, y: its thickness, z)
 PALM_HALF = (0.02, 0.06, 0.01)  # (x, y, z)
 SUBSTEPS = 24  # 240 Hz physics: 0.1 s per action
+TRACKING = 0.01  # metres: the fingertips farther than this from their target were stopped
 CAMERA_HEIGHT, CAMERA_FOV = 1.0, 26.0  # metres above the table; degrees: sees about 0.46 m across
 STATE_FIELDS = ("gripper x", "gripper y", "gripper z", "openness", "holding",
                 "block0 x", "block0 y", "block0 z", "block1 x", "block1 y", "block1 z", "movable")
@@ -131,8 +133,8 @@ class BlockPickingSim:
         touch the same block and stand apart by about its width, held there by it. A
         closed gripper's fingers coincide, so touching a block with them is no grasp."""
         p, c = self.p, self.client
-        opening = [p.getJointState(self.gripper, j, physicsClientId=c)[0] for j in (0, 1)]
-        if min(opening) < GRASP_MIN_OPENING:
+        gap = sum(p.getJointState(self.gripper, j, physicsClientId=c)[0] for j in (0, 1))
+        if gap < GRASP_MIN_GAP:
             return False
         return any(all(p.getContactPoints(self.gripper, block, j, -1, physicsClientId=c) for j in (0, 1))
                    for block in self.blocks)
@@ -169,9 +171,11 @@ class BlockPickingSim:
         p, c = self.p, self.client
         a = np.clip(np.asarray(action, np.float64), -1.0, 1.0)
         self.openness = (a[0] + 1.0) / 2.0
-        # Moves are relative to where the fingertips are, not to the last command, so a
-        # gripper stopped by a block does not wind its target up against it.
-        start = self._tip()
+        # Moves are relative to the last target while the fingertips follow it (a few mm
+        # of lag, so free moves are exact), and to where the fingertips are when something
+        # stopped them, so that a blocked gripper does not wind its target up.
+        tip = self._tip()
+        start = self.target if np.linalg.norm(self.target - tip) < TRACKING else tip
         self.target = np.clip(start + STEP_METRES * a[1:], WORKSPACE_LOW, WORKSPACE_HIGH)
         for j in (0, 1):
             p.setJointMotorControl2(self.gripper, j, p.POSITION_CONTROL, targetPosition=self.openness * FINGER_OPEN,
