@@ -17,14 +17,6 @@ from envs_py import block_picking as bp  # noqa: E402
 from envs_py import block_picking_sim as sim  # noqa: E402
 
 
-def side_view(scene, size=160):
-    p = scene.p
-    view = p.computeViewMatrix([0.95, -0.45, 0.45], [0.5, 0.0, 0.05], [0, 0, 1], physicsClientId=scene.client)
-    projection = p.computeProjectionMatrixFOV(40, 1.0, 0.1, 3.0, physicsClientId=scene.client)
-    rgb = p.getCameraImage(size, size, view, projection, renderer=p.ER_TINY_RENDERER, physicsClientId=scene.client)[2]
-    return np.asarray(rgb, np.uint8).reshape(size, size, 4)[..., :3]
-
-
 def main():
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--seed", type=int, default=4)
@@ -32,11 +24,11 @@ def main():
     args = parser.parse_args()
     scene, mu = sim.BlockPickingSim(), jax.jit(bp.expert_action)
     obs, _ = scene.reset(seed=args.seed)
-    frames, reward, actions = [(obs, side_view(scene))], 0.0, []
+    frames, reward, actions = [(obs, scene.side_view())], 0.0, []
     while reward == 0.0 and len(frames) <= sim.MAX_EPISODE_STEPS:
         action = np.asarray(mu(obs[-sim.STATE_SIZE:]))
         obs, reward, *_ = scene.step(action)
-        frames.append((obs, side_view(scene)))
+        frames.append((obs, scene.side_view()))
         actions.append(action)
     movable = int(obs[-1])
     fig, axes = plt.subplots(2, len(frames), figsize=(1.6 * len(frames), 4.0))

@@ -184,6 +184,7 @@ def _report(code: int, summary, out: Path) -> int:
             print(f"  seed {seed}: success {success:.2f}, return {ret:.2f}")
         print(f"run directory: {out}  (metrics.csv and checkpoints per seed, summary.json)")
         print(f"curves: tensorboard --logdir {out}")
+        print(f"watch it: cosil render {out} --out {out / 'episode.gif'}")
     return code
 
 
@@ -336,6 +337,41 @@ def _eval(args) -> int:
     return 0
 
 
+def _render(args) -> int:
+    import jax
+
+    import cosil_jax as cj
+    from cosil_jax import checkpoint, render
+    from cosil_jax.train import params_template
+
+    run_dir = Path(args.run_dir)
+    if not (run_dir / "config.yaml").is_file():
+        raise cj.ConfigError(f"{run_dir} is not a run directory (no config.yaml)")
+    cfg = cj.load_config(run_dir / "config.yaml")
+    seeds = json.loads((run_dir / "run.json").read_text())["seeds"]
+    seed = seeds[0] if args.seed is None else args.seed
+    if seed not in seeds:
+        raise cj.ConfigError(f"--seed {seed}: the run has seeds {seeds}")
+    if args.expert:
+        actor, label = None, "expert"
+    else:
+        directory = run_dir / f"seed_{seed}" / "checkpoints"
+        steps = checkpoint.all_steps(directory)
+        if not steps:
+            raise cj.ConfigError(f"{directory} holds no checkpoint")
+        step = steps[-1] if args.checkpoint is None else args.checkpoint
+        if step not in steps:
+            raise cj.ConfigError(f"--checkpoint {step}: seed {seed} has checkpoints at {steps} env steps")
+        actor = checkpoint.restore(directory, params_template(cfg), step=step)["actor"]
+        label = f"{cfg.algo.name} seed {seed} @{step}"
+    frames = []
+    for episode in range(args.episodes):
+        frames += render.episode_frames(cfg, actor, jax.random.PRNGKey(args.render_seed + episode), label)
+    path = render.save_animation(frames, Path(args.out))
+    print(f"wrote {path}: {args.episodes} episode(s), {len(frames)} frames")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="cosil", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -371,6 +407,15 @@ def build_parser() -> argparse.ArgumentParser:
                                    "algorithms finished there are reused, unfinished ones resumed")
     cmp.add_argument("--no-progress", action="store_true", help="no progress bars")
     cmp.set_defaults(func=_compare)
+    rd = sub.add_parser("render", help="animate deterministic episodes of a run's policy (or of the expert)")
+    rd.add_argument("run_dir")
+    rd.add_argument("--out", required=True, help="an animation file, .gif or .mp4")
+    rd.add_argument("--seed", type=int, help="which of the run's seeds (default: its first)")
+    rd.add_argument("--episodes", type=int, default=1)
+    rd.add_argument("--checkpoint", type=int, help="env step of the checkpoint (default: the last)")
+    rd.add_argument("--expert", action="store_true", help="play the state expert instead of the policy")
+    rd.add_argument("--render-seed", type=int, default=0, help="PRNG seed of the episodes' resets")
+    rd.set_defaults(func=_render)
     ev = sub.add_parser("eval", help="evaluate the checkpoints of a run directory")
     ev.add_argument("run_dir")
     ev.add_argument("--episodes", type=int, default=100)

@@ -3,12 +3,20 @@
 mujoco prints "Failed to import warp" on import when NVIDIA Warp is absent; that
 backend is irrelevant here, so the message is swallowed once, at import.
 
+mujoco picks its OpenGL backend when it is imported; on Linux the offscreen renderer of
+`cosil render` needs EGL (headless), so MUJOCO_GL defaults to egl here unless set. A
+missing EGL only fails rendering, not simulation (mujoco then holds a placeholder).
+
 Layer: pieces.
 """
 import contextlib
 import io
 import os
+import sys
 from importlib import resources
+
+if sys.platform.startswith("linux"):
+    os.environ.setdefault("MUJOCO_GL", "egl")
 
 with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
     import mujoco

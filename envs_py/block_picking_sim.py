@@ -147,6 +147,14 @@ class BlockPickingSim:
         metres = self._far * self._near / (self._far - (self._far - self._near) * buffer)
         return np.clip(CAMERA_HEIGHT - metres, 0.0, MAX_HEIGHT).astype(np.float32)
 
+    def side_view(self, size: int = 160) -> np.ndarray:
+        """An RGB picture of the scene from the side (for figures and `cosil render`)."""
+        p, c = self.p, self.client
+        view = p.computeViewMatrix([0.95, -0.45, 0.45], [0.5, 0.0, 0.05], [0, 0, 1], physicsClientId=c)
+        projection = p.computeProjectionMatrixFOV(40, 1.0, 0.1, 3.0, physicsClientId=c)
+        rgb = p.getCameraImage(size, size, view, projection, renderer=p.ER_TINY_RENDERER, physicsClientId=c)[2]
+        return np.asarray(rgb, np.uint8).reshape(size, size, 4)[..., :3]
+
     def _observe(self, reward: float) -> np.ndarray:
         p, c = self.p, self.client
         holding = float(self._holding())

@@ -75,6 +75,11 @@ def test_train_interrupt_then_eval(tmp_path, monkeypatch, capsys):
     assert cli.main(["eval", str(out), "--episodes", "8"]) == 0
     printed = capsys.readouterr().out
     assert "seed 0 (checkpoint at 480 env steps): success" in printed and "over 8 episodes" in printed
+    # The checkpoint renders; one that was never saved is refused by name.
+    assert cli.main(["render", str(out), "--out", str(tmp_path / "ep.gif")]) == 0
+    assert (tmp_path / "ep.gif").stat().st_size > 0
+    assert cli.main(["render", str(out), "--checkpoint", "999", "--out", str(tmp_path / "x.gif")]) == 2
+    assert "--checkpoint 999: seed 0 has checkpoints at [480] env steps" in capsys.readouterr().err
     # A second run into the same directory is refused rather than overwriting it.
     assert cli.main(["train", "configs/car_flag/cosil.yaml", "--out", str(out), *SETS]) == 2
     assert checkpoint.latest_step(out / "seed_0" / "checkpoints") == 480
