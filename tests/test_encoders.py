@@ -62,11 +62,31 @@ def test_nature_cnn_builds_the_84x84x3_tensor_inside_and_gives_128_features():
     from cosil_jax.encoders import NatureCNN
 
     params = NatureCNN().init(jax.random.key(0), jnp.zeros((1, 84 * 84 + 2)))["params"]
-    assert [params[f"Conv_{i}"]["kernel"].shape for i in range(3)] == [(8, 8, 3, 32), (4, 4, 32, 64), (3, 3, 64, 64)]
+    assert params["first_kernel"].shape == (8, 8, 3, 32)
+    assert [params[f"Conv_{i}"]["kernel"].shape for i in range(2)] == [(4, 4, 32, 64), (3, 3, 64, 64)]
     assert params["Dense_0"]["kernel"].shape == (3136, 128)
-    obs = jnp.zeros((2, 84 * 84 + 2), jnp.uint8).at[1, -2].set(1)  # only the second is holding
+    obs = jax.random.randint(jax.random.key(1), (2, 84 * 84 + 2), 0, 256).astype(jnp.uint8)
+    obs = obs.at[:, -2:].set(jnp.array([[0, 1], [1, 0]], jnp.uint8))  # (holding, reward) per image
     out = NatureCNN().apply({"params": params}, obs)
     assert out.shape == (2, 128) and not np.allclose(out[0], out[1])
+    # The first layer equals a plain convolution of the built 84x84x3 tensor.
+    depth = obs[:, :84 * 84].reshape(2, 84, 84, 1) / 255.0
+    planes = jnp.broadcast_to(obs[:, None, None, -2:].astype(jnp.float32), (2, 84, 84, 2))
+    tensor = jnp.concatenate([depth, planes], axis=-1)
+    want = jax.lax.conv_general_dilated(tensor, params["first_kernel"], (4, 4), "VALID",
+                                        dimension_numbers=("NHWC", "HWIO", "NHWC")) + params["first_bias"]
+    first = jax.nn.relu(want)
+    conv1 = nn_conv_apply(params, first)
+    np.testing.assert_allclose(NatureCNN().apply({"params": params}, obs), conv1, rtol=1e-4, atol=1e-5)
+
+
+def nn_conv_apply(params, first):
+    """The rest of the Nature CNN (layers 2, 3 and the dense) on a first layer's output."""
+    import flax.linen as nn
+
+    x = jax.nn.relu(nn.Conv(64, (4, 4), strides=(2, 2), padding="VALID").apply({"params": params["Conv_0"]}, first))
+    x = jax.nn.relu(nn.Conv(64, (3, 3), padding="VALID").apply({"params": params["Conv_1"]}, x))
+    return jax.nn.relu(nn.Dense(128).apply({"params": params["Dense_0"]}, x.reshape(2, -1)))
 
 
 def test_block_picking_buffer_of_1e5_transitions_fits_in_a_gigabyte():
