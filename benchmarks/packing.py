@@ -2,7 +2,7 @@
 real buffer's length mix: the rows the per-step layers run on, and the update's time,
 packed against unpacked, alternated in one run.
 
-    python benchmarks/packing.py RUN_DIR/seed_0/resume [--pack-buckets 4] [--batches 8]
+    python benchmarks/packing.py RUN_DIR/seed_0/resume [--pack-buckets 4] [--batches 8] [--rows-only]
 
 RUN_DIR/seed_0/resume holds a run's saved training state (a run in progress keeps the
 last two); its config is RUN_DIR/config.yaml. Batches are drawn from its buffer as
@@ -30,6 +30,7 @@ def main():
     parser.add_argument("--pack-buckets", type=int, default=4)
     parser.add_argument("--batches", type=int, default=8)
     parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--rows-only", action="store_true", help="count rows; skip timing the updates")
     args = parser.parse_args()
     run_dir = args.resume_dir.parents[1]
     cfg = cj.load_config(run_dir / "config.yaml")
@@ -55,6 +56,8 @@ def main():
     print(f"per-step layer rows per batch, mean over {args.batches} batches: {np.mean(bucket_rows):.0f} with length "
           f"buckets alone, {np.mean(packed_rows):.0f} packed ({np.mean(packed_rows) / np.mean(bucket_rows):.2f}x)")
 
+    if args.rows_only:
+        return
     networks = networks_for(cfg, env)
     learners = {packs: make_learner(networks, dataclasses.replace(cfg, train=dataclasses.replace(cfg.train, pack_buckets=packs)), steps)
                 for packs in (1, args.pack_buckets)}

@@ -366,8 +366,12 @@ def _render(args) -> int:
         label = f"{cfg.algo.name} seed {seed} @{step}"
     frames = []
     for episode in range(args.episodes):
-        frames += render.episode_frames(cfg, actor, jax.random.PRNGKey(args.render_seed + episode), label)
-    path = render.save_animation(frames, Path(args.out))
+        key = jax.random.PRNGKey(args.render_seed + episode)
+        played = render.episode_frames(cfg, actor, key, label)
+        if args.beside_expert and actor is not None:
+            played = render.side_by_side(played, render.episode_frames(cfg, None, key, "expert"))
+        frames += played
+    path = render.save_animation(frames[:: args.every], Path(args.out), scale=args.scale)
     print(f"wrote {path}: {args.episodes} episode(s), {len(frames)} frames")
     return 0
 
@@ -414,6 +418,10 @@ def build_parser() -> argparse.ArgumentParser:
     rd.add_argument("--episodes", type=int, default=1)
     rd.add_argument("--checkpoint", type=int, help="env step of the checkpoint (default: the last)")
     rd.add_argument("--expert", action="store_true", help="play the state expert instead of the policy")
+    rd.add_argument("--every", type=int, default=1, help="keep every k-th frame (smaller files)")
+    rd.add_argument("--scale", type=float, default=1.0, help="resize the frames by this factor")
+    rd.add_argument("--beside-expert", action="store_true",
+                    help="show the expert's episode from the same reset beside the policy's")
     rd.add_argument("--render-seed", type=int, default=0, help="PRNG seed of the episodes' resets")
     rd.set_defaults(func=_render)
     ev = sub.add_parser("eval", help="evaluate the checkpoints of a run directory")

@@ -137,7 +137,7 @@ def _car_flag_frames(env, env_cfg, states, key, actions):
         model.geom("flag_plus").rgba[:] = green if green_plus else red
         model.geom("flag_minus").rgba[:] = red if green_plus else green
 
-    return _mujoco_frames("car_flag.xml", states, ([0, 0, 0.05], 2.2, 90, -15), flags, colour)
+    return _mujoco_frames("car_flag.xml", states, ([0, 0, 0.05], 1.5, 90, -12), flags, colour)
 
 
 def _bumps_frames(env, env_cfg, states, key, actions):
@@ -283,17 +283,31 @@ def episode_frames(cfg: Config, actor_params: Optional[dict], key: jax.Array, la
     return out
 
 
-def save_animation(frames: list, path: Path, fps: int = 8) -> Path:
-    """A .gif (Pillow) or .mp4 (imageio with ffmpeg) of equally sized frames."""
+def side_by_side(left: list, right: list) -> list:
+    """Two episodes' frames next to each other; the shorter one holds its last frame."""
+    steps = max(len(left), len(right))
+    pad = lambda frames: frames + [frames[-1]] * (steps - len(frames))  # noqa: E731
+    height = max(left[0].shape[0], right[0].shape[0])
+    fit = lambda f: np.pad(f, ((0, height - f.shape[0]), (0, 0), (0, 0)), constant_values=255)  # noqa: E731
+    return [np.concatenate([fit(a), np.full((height, 8, 3), 255, np.uint8), fit(b)], axis=1)
+            for a, b in zip(pad(left), pad(right))]
+
+
+def save_animation(frames: list, path: Path, fps: int = 8, scale: float = 1.0) -> Path:
+    """A .gif (Pillow; 64 colours, small files) or .mp4 (imageio with ffmpeg) of the
+    frames, resized by `scale`."""
+    from PIL import Image
+
     path = Path(path)
+    if scale != 1.0:
+        frames = [np.asarray(Image.fromarray(f).resize((max(1, int(f.shape[1] * scale)), max(1, int(f.shape[0] * scale))),
+                                                       Image.LANCZOS)) for f in frames]
     size = max(f.shape[0] for f in frames), max(f.shape[1] for f in frames)
     frames = [np.pad(f, ((0, size[0] - f.shape[0]), (0, size[1] - f.shape[1]), (0, 0)), constant_values=255)
               for f in frames]
     path.parent.mkdir(parents=True, exist_ok=True)
     if path.suffix == ".gif":
-        from PIL import Image
-
-        images = [Image.fromarray(f) for f in frames]
+        images = [Image.fromarray(f).quantize(64, method=Image.Quantize.MEDIANCUT) for f in frames]
         images[0].save(path, save_all=True, append_images=images[1:], duration=int(1000 / fps), loop=0)
     elif path.suffix == ".mp4":
         try:
