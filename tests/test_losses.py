@@ -29,22 +29,22 @@ class StubNetworks(NamedTuple):
     def initial_carry(self, batch_shape):
         return jnp.zeros(batch_shape + (1,))
 
-    def actor_hidden(self, params, prev_action, obs, carry):
+    def actor_hidden(self, params, prev_action, obs, carry, rows=None):
         return obs, carry
 
-    def policy(self, params, hs):
+    def policy(self, params, hs, rows=None):
         return params["w"] * hs, jnp.full_like(hs, params["log_std"])
 
-    def il_policy(self, params, hs):
+    def il_policy(self, params, hs, rows=None):
         return params["w_il"] * hs, jnp.full_like(hs, params["log_std"])
 
-    def actor(self, params, prev_action, obs, carry):
+    def actor(self, params, prev_action, obs, carry, rows=None):
         return self.policy(params, obs), carry
 
-    def critic_hidden(self, params, prev_action, obs):
+    def critic_hidden(self, params, prev_action, obs, rows=None):
         return obs
 
-    def q(self, params, hs, action):
+    def q(self, params, hs, action, rows=None):
         return jnp.stack([params["c"][i] * hs[..., 0] + params["d"][i] * action[..., 0] for i in range(2)])
 
 

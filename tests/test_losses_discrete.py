@@ -31,25 +31,25 @@ class StubNetworks(NamedTuple):
     def initial_carry(self, batch_shape):
         return jnp.zeros(batch_shape + (1,))
 
-    def actor_hidden(self, params, prev_action, obs, carry):
+    def actor_hidden(self, params, prev_action, obs, carry, rows=None):
         return obs, carry
 
-    def policy(self, params, hs):
+    def policy(self, params, hs, rows=None):
         return hs * jnp.asarray(params["w"])
 
-    def il_policy(self, params, hs):
+    def il_policy(self, params, hs, rows=None):
         return hs * jnp.asarray(params["w_il"])
 
-    def actor(self, params, prev_action, obs, carry):
+    def actor(self, params, prev_action, obs, carry, rows=None):
         return self.policy(params, obs), carry
 
-    def critic_hidden(self, params, prev_action, obs):
+    def critic_hidden(self, params, prev_action, obs, rows=None):
         return obs
 
-    def q_all(self, params, hs):
+    def q_all(self, params, hs, rows=None):
         return jnp.stack([params["c"][i] * hs + jnp.asarray(params["d"])[i] for i in range(2)])
 
-    def q(self, params, hs, action):
+    def q(self, params, hs, action, rows=None):
         return jnp.sum(self.q_all(params, hs) * action, -1)
 
 
