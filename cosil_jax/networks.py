@@ -267,6 +267,8 @@ class Networks(NamedTuple):
         return self.actor_encoder.apply(params["encoder"], prev_action, obs, carry, rows)
 
     def policy(self, params, hs, rows=None):
+        if rows is None:
+            return self.policy_head.apply(params["head"], hs)
         return per_step(lambda h: self.policy_head.apply(params["head"], h), hs, rows=rows)
 
     def il_policy(self, params, hs, rows=None):
@@ -282,12 +284,16 @@ class Networks(NamedTuple):
         """Twin Q(h, a) [2, ...]; for discrete actions `action` is one-hot."""
         if self.discrete:
             return jnp.sum(self.q_all(params, hs, rows) * action, axis=-1)
+        if rows is None:
+            return self.q_head.apply(params["head"], hs, action)
         # The twin axis leads the head's output; per_step wants the rows first.
         q = per_step(lambda h, a: jnp.moveaxis(self.q_head.apply(params["head"], h, a), 0, -1), hs, action, rows=rows)
         return jnp.moveaxis(q, -1, 0)
 
     def q_all(self, params, hs, rows=None):
         """Discrete only: twin Q(h) over every action, [2, ..., A]."""
+        if rows is None:
+            return self.q_head.apply(params["head"], hs)
         q = per_step(lambda h: jnp.moveaxis(self.q_head.apply(params["head"], h), 0, 1), hs, rows=rows)
         return jnp.moveaxis(q, -2, 0)
 
