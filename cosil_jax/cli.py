@@ -1,5 +1,5 @@
 """The `cosil` command line: train a config over seeds, resume an unfinished run, compare
-algorithms on a domain, evaluate a finished run.
+algorithms on a domain, sweep a hyper-parameter grid, evaluate or render a finished run.
 
 Layer: tools.
 """
@@ -41,7 +41,10 @@ def _run_interruptibly(fn):
 
 def _new_run_dir(out: Path) -> Path:
     import cosil_jax as cj
+    from cosil_jax import launch
 
+    if not launch.is_writer():  # process 0 creates and checks it (a multi-host run)
+        return out
     if out.exists() and any(out.iterdir()):
         raise cj.ConfigError(f"output directory {out} is not empty; choose another --out (nothing was overwritten)")
     out.mkdir(parents=True, exist_ok=True)
@@ -52,6 +55,7 @@ def _start_run(cfg, num_seeds: int, out: Path, config_source: str, show_progress
     """Trains cfg over num_seeds seeds as one vmapped run recorded in `out` (empty).
 
     Returns (exit code, summary dict or None)."""
+    from cosil_jax import launch
     from cosil_jax.resume import RULES, expert_digest_of_run
 
     seeds = [cfg.seed + i for i in range(num_seeds)]
@@ -59,8 +63,9 @@ def _start_run(cfg, num_seeds: int, out: Path, config_source: str, show_progress
     digest = expert_digest_of_run(cfg)
     if digest is not None:  # checked when the run is resumed (cosil_jax/resume.py)
         record["expert_sha256"] = digest
-    (out / "config.yaml").write_text(yaml.safe_dump(cfg.to_dict(), sort_keys=False))
-    (out / "run.json").write_text(json.dumps(record, indent=2))
+    if launch.is_writer():
+        (out / "config.yaml").write_text(yaml.safe_dump(cfg.to_dict(), sort_keys=False))
+        (out / "run.json").write_text(json.dumps(record, indent=2))
     return _sweep(cfg, seeds, out, show_progress)
 
 
@@ -68,10 +73,12 @@ def _resume_run(run_dir: Path, show_progress: bool):
     """Continues the unfinished run in run_dir from the last training state that every
     seed saved. Returns (exit code, summary dict or None)."""
     import cosil_jax as cj
-    from cosil_jax import resume
+    from cosil_jax import launch, resume
     from cosil_jax.train import run_shape
 
-    point = resume.prepare(run_dir)
+    point, trim = resume.plan(run_dir)
+    if launch.is_writer():  # the other processes of a multi-host run only read
+        trim()
     shape = run_shape(point.cfg, cj.envs.env_spec(point.cfg.env.name).max_episode_steps)
     print(f"resuming {run_dir}: {point.start_eval} of {shape.num_evals} evaluations done "
           f"({point.env_steps} env steps per seed)")
@@ -82,28 +89,44 @@ def _resume_run(run_dir: Path, show_progress: bool):
 
 
 def _sweep(cfg, seeds, out: Path, show_progress: bool, start_eval: int = 0, states=None,
-           wall_offset: float = 0.0, resumed_at_steps: int = 0):
+           wall_offset: float = 0.0, resumed_at_steps: int = 0, hyper=None, run_dirs=None):
     """Trains cfg over `seeds` as one vmapped run recorded in `out`, from the start or,
     with start_eval > 0, from `states` (the TrainStates after evaluation start_eval - 1,
-    stacked over seeds). Returns (exit code, summary dict or None)."""
+    stacked over seeds). A grid (cosil sweep) passes one seed per run, the runs' traced
+    hyper values (name -> [N]) and each run's directory. The runs are laid out over every
+    device (cosil_jax/launch.py). Returns (exit code, summary dict or None); a grid's
+    summary holds only wall_seconds (each point's summary is written by the caller)."""
     import jax
-    import jax.numpy as jnp
 
     import cosil_jax as cj
+    from cosil_jax import launch
     from cosil_jax.reporting import RunReporter, TrainingDiverged, TrainingInterrupted
-    from cosil_jax.train import run_shape
+    from cosil_jax.train import Reporter, run_shape
 
     shape = run_shape(cfg, cj.envs.env_spec(cfg.env.name).max_episode_steps)
     total_iterations = shape.num_evals * shape.iterations_per_eval
     total_steps = cfg.train.total_env_steps + shape.warmup_steps * cfg.train.num_envs
-    keys = jnp.stack([jax.random.PRNGKey(s) for s in seeds])
-    reporter = RunReporter(out, list(keys), seeds, total_steps, progress_every=max(1, total_iterations // 200),
-                           show_progress=show_progress, resumed_at_steps=resumed_at_steps, wall_offset=wall_offset)
-    train = cj.make_train(cfg, reporter.reporter, start_eval=start_eval)
-    run = jax.jit(jax.vmap(train)) if len(seeds) > 1 else jax.jit(train)
-    args = (keys,) if len(seeds) > 1 else (keys[0],)
-    if states is not None:
-        args += (states,)
+    keys = launch.stack_keys(seeds)
+    # A grid repeats seeds, so its callbacks name runs by index, not by key.
+    run_ids = None if hyper is None else jax.numpy.arange(len(seeds), dtype=jax.numpy.int32)
+    lay = launch.layout(len(seeds))
+    if launch.note(lay):
+        print(launch.note(lay))
+    progress_every = max(1, total_iterations // 200)
+    if launch.is_writer():
+        for directory in set(run_dirs or [out]):
+            _record_layout(directory, lay)
+        reporter = RunReporter(out, list(keys) if run_ids is None else list(run_ids), seeds, total_steps,
+                               progress_every=progress_every, show_progress=show_progress,
+                               resumed_at_steps=resumed_at_steps, wall_offset=wall_offset, run_dirs=run_dirs)
+        callbacks = reporter.reporter
+    else:  # every callback runs on process 0 (launch.is_writer); the program must match its
+        reporter = None
+        callbacks = Reporter(progress=lambda *a: None, evaluation=lambda *a: None, progress_every=progress_every)
+    train = cj.make_train(cfg, callbacks, start_eval=start_eval)
+    if reporter is None:
+        launch.run(train, lay, keys, states, hyper, run_ids)
+        return 0, None
 
     def request_stop(signum, frame):
         if reporter.stop_requested:  # a second Ctrl-C: stop waiting for the next callback
@@ -112,7 +135,7 @@ def _sweep(cfg, seeds, out: Path, show_progress: bool, start_eval: int = 0, stat
 
     previous = signal.signal(signal.SIGINT, request_stop)
     try:
-        _run_interruptibly(lambda: jax.block_until_ready(run(*args)))
+        _run_interruptibly(lambda: jax.block_until_ready(launch.run(train, lay, keys, states, hyper, run_ids)))
     except BaseException as error:
         reporter.close()
         if reporter.error is not None:
@@ -132,7 +155,17 @@ def _sweep(cfg, seeds, out: Path, show_progress: bool, start_eval: int = 0, stat
     if reporter.error is not None:  # the last checkpoints failed to save
         print(f"error: {reporter.error}", file=sys.stderr)
         return 1, None
-    return 0, _finish(out, seeds, time.time() - reporter.start_time)
+    wall = time.time() - reporter.start_time
+    return 0, ({"wall_seconds": wall} if hyper is not None else _finish(out, seeds, wall))
+
+
+def _record_layout(run_dir: Path, lay) -> None:
+    """run.json records the devices and mesh the run (or its last resumed part) ran on."""
+    path = run_dir / "run.json"
+    if path.is_file():
+        record = json.loads(path.read_text())
+        record["layout"] = lay.describe()
+        path.write_text(json.dumps(record, indent=2))
 
 
 def _finish(out: Path, seeds, wall: float) -> dict:
@@ -168,6 +201,7 @@ def _check_seeds(seeds: int) -> None:
 def _train(args) -> int:
     import cosil_jax as cj
 
+    _init_launch(args)
     cfg = cj.load_config(args.config, _overrides(args))
     _check_seeds(args.seeds)
     out = _new_run_dir(Path(args.out or f"runs/{cfg.env.name}_{cfg.algo.name}_{time.strftime('%Y%m%d-%H%M%S')}"))
@@ -178,7 +212,11 @@ def _train(args) -> int:
 def _report(code: int, summary, out: Path) -> int:
     """A finished run's summary: each seed's last evaluation, where the run is, and how
     to look at it."""
-    if code == 0:
+    if code == 0 and summary is None:
+        import jax
+
+        print(f"process {jax.process_index()}: done; process 0 wrote the run directory {out}")
+    elif code == 0:
         print(f"\ndone in {summary['wall_seconds']:.0f} s; the last evaluation of each seed:")
         for seed, success, ret in zip(summary["seeds"], summary["final_eval_success"], summary["final_eval_return"]):
             print(f"  seed {seed}: success {success:.2f}, return {ret:.2f}")
@@ -189,7 +227,10 @@ def _report(code: int, summary, out: Path) -> int:
 
 
 def _resume(args) -> int:
+    _init_launch(args)
     run_dir = Path(args.run_dir)
+    if (run_dir / "sweep.json").is_file():
+        return _resume_sweep(run_dir, show_progress=not args.no_progress)
     code, summary = _resume_run(run_dir, show_progress=not args.no_progress)
     return _report(code, summary, run_dir)
 
@@ -271,8 +312,9 @@ def _continue_or_start(run_dir: Path, status: str, cfg, num_seeds: int, config_s
 
 def _compare(args) -> int:
     import cosil_jax as cj
-    from cosil_jax import compare
+    from cosil_jax import compare, launch
 
+    _init_launch(args)
     algos = [a.strip() for a in args.algos.split(",") if a.strip()]
     if not algos:
         raise cj.ConfigError("--algos must name at least one algorithm, e.g. --algos cosil,sac,bc")
@@ -301,6 +343,8 @@ def _compare(args) -> int:
                                   show_progress=not args.no_progress)
         if code != 0:
             return code
+    if not launch.is_writer():
+        return 0
     metric = compare.metric_for(configs[algos[0]].env.name)
     records = [compare.read_run(out / a) for a in algos]
     table_md, table_csv = compare.write_table(records, out, metric)
@@ -308,6 +352,137 @@ def _compare(args) -> int:
     print((out / "comparison.md").read_text())
     print(f"table: {table_md}, {table_csv}; figure: {figure}")
     return 0
+
+
+def _grid_sweep(args) -> int:
+    """cosil sweep: every grid point x seed as one vmapped, sharded program (one compile)."""
+    import cosil_jax as cj
+    from cosil_jax import grid as grid_lib, launch
+    from cosil_jax.resume import RULES, expert_digest_of_run
+
+    _init_launch(args)
+    _check_seeds(args.seeds)
+    grid = grid_lib.parse_grid(args.grid)
+    overrides = _overrides(args)
+    clash = sorted(set(grid) & set(overrides))
+    if clash:
+        raise cj.ConfigError(f"{', '.join(clash)} is given by both --grid and --set; keep one")
+    base = cj.load_config(args.config, overrides)
+    points = grid_lib.points(grid)
+    configs = [cj.load_config(args.config, {**overrides, **point}) for point in points]  # all errors first
+    names = [grid_lib.point_name(point) for point in points]
+    out = _new_run_dir(Path(args.out or f"runs/sweep_{base.env.name}_{base.algo.name}_{time.strftime('%Y%m%d-%H%M%S')}"))
+    seeds = [base.seed + i for i in range(args.seeds)]
+    for point, cfg, name in zip(points, configs, names):
+        point_dir = out / name
+        record = {"seeds": seeds, "config_source": str(args.config), "rules": RULES, "grid_point": point}
+        digest = expert_digest_of_run(cfg)
+        if digest is not None:
+            record["expert_sha256"] = digest
+        if launch.is_writer():
+            point_dir.mkdir()
+            (point_dir / "config.yaml").write_text(yaml.safe_dump(cfg.to_dict(), sort_keys=False))
+            (point_dir / "run.json").write_text(json.dumps(record, indent=2))
+    if launch.is_writer():
+        (out / "sweep.json").write_text(json.dumps(
+            {"config_source": str(args.config), "overrides": overrides, "grid": grid, "seeds": seeds,
+             "points": names}, indent=2))
+    run_dirs, run_seeds, hyper = _grid_runs(out, names, points, seeds)
+    print(f"sweep: {len(points)} grid points x {len(seeds)} seeds = {len(run_seeds)} runs in one program, into {out}")
+    code, summary = _sweep(base, run_seeds, out, show_progress=not args.no_progress, hyper=hyper, run_dirs=run_dirs)
+    return _finish_sweep(out, code, summary)
+
+
+def _grid_runs(out: Path, names, points, seeds):
+    """The runs of a grid, point-major: their directories, seeds and traced values
+    (setting name -> [runs] float32)."""
+    import numpy as np
+
+    run_dirs, run_seeds, values = [], [], {key.split(".", 1)[1]: [] for key in points[0]}
+    for name, point in zip(names, points):
+        for seed in seeds:
+            run_dirs.append(out / name)
+            run_seeds.append(seed)
+            for key, value in point.items():
+                values[key.split(".", 1)[1]].append(value)
+    return run_dirs, run_seeds, {k: np.asarray(v, np.float32) for k, v in values.items()}
+
+
+def _sweep_runs(out: Path):
+    """(point names, seeds, and _grid_runs) of the sweep recorded in out."""
+    record = json.loads((out / "sweep.json").read_text())
+    names, seeds = record["points"], record["seeds"]
+    points = [json.loads((out / name / "run.json").read_text())["grid_point"] for name in names]
+    return (names, seeds) + _grid_runs(out, names, points, seeds)
+
+
+def _resume_sweep(out: Path, show_progress: bool) -> int:
+    """Continues an interrupted sweep from the last evaluation that every run saved."""
+    import cosil_jax as cj
+    import jax
+    import numpy as np
+
+    from cosil_jax import launch, resume
+
+    names, seeds, run_dirs, run_seeds, hyper = _sweep_runs(out)
+    unfinished = [out / n for n in names if not (out / n / "summary.json").is_file()]
+    if not unfinished:
+        return _finish_sweep(out, 0, {"wall_seconds": None})
+    saved = [resume.saved_evaluations(d) for d in unfinished]
+    if not all(saved):
+        raise cj.ConfigError(f"{out}: a grid point saved no training state yet; remove {out} to start the sweep anew")
+    k = min(max(s) for s in saved)
+    plans = [resume.plan(out / n, at=k) for n in names]  # every point is checked before any is trimmed
+    if launch.is_writer():
+        for _, trim in plans:
+            trim()
+    points = [point for point, _ in plans]
+    cfg, env_steps = points[0].cfg, points[0].env_steps
+    states = jax.tree.map(lambda *x: np.concatenate(x), *[p.states for p in points])
+    print(f"resuming the sweep {out}: {k + 1} evaluations done ({env_steps} env steps per run)")
+    code, summary = _sweep(cfg, run_seeds, out, show_progress, start_eval=k + 1, states=states,
+                           wall_offset=max(p.wall_offset for p in points), resumed_at_steps=env_steps,
+                           hyper=hyper, run_dirs=run_dirs)
+    return _finish_sweep(out, code, summary)
+
+
+def _finish_sweep(out: Path, code: int, summary) -> int:
+    """Each point's summary, then the sweep's table and figure."""
+    from cosil_jax import compare
+
+    if code != 0:
+        return code
+    if summary is None:  # another process than 0: its share of the runs is done
+        return _report(code, summary, out)
+    names, seeds = _sweep_runs(out)[:2]
+    for name in names:
+        if summary["wall_seconds"] is not None:
+            _finish(out / name, seeds, summary["wall_seconds"])
+    record = json.loads((out / "sweep.json").read_text())
+    cfg_env = yaml.safe_load((out / names[0] / "config.yaml").read_text())
+    metric = compare.metric_for(cfg_env["env"]["name"])
+    records = [compare.read_run(out / name) for name in names]
+    table_md, table_csv = compare.write_table(records, out, metric, label="grid point", stem="sweep")
+    figure = compare.plot_curves(records, out / "curves.png", metric,
+                                 title=f"{cfg_env['env']['name']}, {cfg_env['algo']['name']}: {', '.join(record['grid'])}")
+    if summary["wall_seconds"] is not None:
+        print(f"\ndone in {summary['wall_seconds']:.0f} s (one compile)\n")
+    print(table_md.read_text())
+    print(f"table: {table_md}, {table_csv}; figure: {figure}; each point: cosil eval {out / names[0]}")
+    return 0
+
+
+def _init_launch(args) -> None:
+    from cosil_jax import launch
+
+    launch.initialize_distributed(args.coordinator, args.num_processes, args.process_id)
+
+
+def _add_launch_args(parser) -> None:
+    group = parser.add_argument_group("multi-host (every host runs the same command; process 0 writes)")
+    group.add_argument("--coordinator", help="host:port of process 0 (or JAX_COORDINATOR_ADDRESS)")
+    group.add_argument("--num-processes", type=int, help="number of processes (or JAX_NUM_PROCESSES)")
+    group.add_argument("--process-id", type=int, help="this process's index, 0 first (or JAX_PROCESS_ID)")
 
 
 def _eval(args) -> int:
@@ -386,10 +561,12 @@ def build_parser() -> argparse.ArgumentParser:
                        help="override a config key, e.g. --set train.total_env_steps=20000")
     train.add_argument("--out", help="run directory (default runs/<env>_<algo>_<time>)")
     train.add_argument("--no-progress", action="store_true", help="no progress bar")
+    _add_launch_args(train)
     train.set_defaults(func=_train)
     res = sub.add_parser("resume", help="continue an unfinished (interrupted or killed) run directory")
     res.add_argument("run_dir", help="a run directory of cosil train or of one algorithm of cosil compare")
     res.add_argument("--no-progress", action="store_true", help="no progress bar")
+    _add_launch_args(res)
     res.set_defaults(func=_resume)
     te = sub.add_parser("train-expert", help="train a Markovian state expert and save it")
     te.add_argument("config", help="YAML config with env.observe_state: true and network.rnn: none")
@@ -410,7 +587,18 @@ def build_parser() -> argparse.ArgumentParser:
     cmp.add_argument("--out", help="comparison directory (default runs/compare_<domain>_<time>); "
                                    "algorithms finished there are reused, unfinished ones resumed")
     cmp.add_argument("--no-progress", action="store_true", help="no progress bars")
+    _add_launch_args(cmp)
     cmp.set_defaults(func=_compare)
+    sw = sub.add_parser("sweep", help="a hyper-parameter grid x seeds as one program (one compile)")
+    sw.add_argument("config", help="YAML config, e.g. configs/car_flag/cosil.yaml")
+    sw.add_argument("--grid", action="append", default=[], metavar="KEY=V1,V2,...",
+                    help="values of a shape-free setting, e.g. --grid algo.Dbar=0,0.5,1.0 (repeat for a product)")
+    sw.add_argument("--seeds", type=int, default=4, help="seeds per grid point")
+    sw.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a config key")
+    sw.add_argument("--out", help="sweep directory (default runs/sweep_<env>_<algo>_<time>), a run directory per point")
+    sw.add_argument("--no-progress", action="store_true", help="no progress bar")
+    _add_launch_args(sw)
+    sw.set_defaults(func=_grid_sweep)
     rd = sub.add_parser("render", help="animate deterministic episodes of a run's policy (or of the expert)")
     rd.add_argument("run_dir")
     rd.add_argument("--out", required=True, help="an animation file, .gif or .mp4")

@@ -54,17 +54,23 @@ def _final(record: RunRecord, metric: str) -> np.ndarray:
     return (record.success if metric == "success" else record.returns)[:, -1]
 
 
-def table_rows(records: Sequence[RunRecord], metric: str) -> list[dict]:
+def table_rows(records: Sequence[RunRecord], metric: str, label: str = "algorithm") -> list[dict]:
+    """Per record: the final evaluation (mean, std and values over seeds) and all points
+    (each seed's mean over its evaluations, then mean and std over seeds: a run that
+    peaks and falls back scores lower than one that holds)."""
     rows = []
     for r in records:
         final = _final(r, metric)
+        every = (r.success if metric == "success" else r.returns).mean(axis=1)
         rows.append({
-            "algorithm": r.name,
+            label: r.name,
             "seeds": len(r.seeds),
             "env_steps": int(r.env_steps[-1]),
             f"final_{metric}_mean": float(final.mean()),
             f"final_{metric}_std": float(final.std()),
             f"final_{metric}_per_seed": " ".join(f"{x:.2f}" for x in final),
+            f"all_points_{metric}_mean": float(every.mean()),
+            f"all_points_{metric}_std": float(every.std()),
         })
         if metric != "return":  # else the same column twice
             rows[-1].update({"final_return_mean": float(r.returns[:, -1].mean()),
@@ -73,27 +79,29 @@ def table_rows(records: Sequence[RunRecord], metric: str) -> list[dict]:
     return rows
 
 
-def write_table(records: Sequence[RunRecord], out_dir: Path, metric: str) -> tuple[Path, Path]:
-    """comparison.md and comparison.csv in out_dir."""
+def write_table(records: Sequence[RunRecord], out_dir: Path, metric: str, label: str = "algorithm",
+                stem: str = "comparison") -> tuple[Path, Path]:
+    """<stem>.md and <stem>.csv in out_dir, a row per record named in the `label` column."""
     out_dir = Path(out_dir)
-    rows = table_rows(records, metric)
-    csv_path = out_dir / "comparison.csv"
+    rows = table_rows(records, metric, label)
+    csv_path = out_dir / f"{stem}.csv"
     with open(csv_path, "w", newline="") as handle:
         writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
         writer.writeheader()
         writer.writerows(rows)
     with_return = metric != "return"
-    header = ["algorithm", "seeds", "env steps", f"final eval {metric} (mean ± std)", "per seed"]
+    header = [label, "seeds", "env steps", f"final eval {metric} (mean ± std)", "per seed", "all points (mean ± std)"]
     header += ["final return (mean ± std)"] * with_return + ["wall"]
     lines = ["| " + " | ".join(header) + " |", "|" + " --- |" * len(header)]
     for row in rows:
-        cells = [row["algorithm"], row["seeds"], row["env_steps"],
-                 f"{row[f'final_{metric}_mean']:.2f} ± {row[f'final_{metric}_std']:.2f}", row[f"final_{metric}_per_seed"]]
+        cells = [row[label], row["seeds"], row["env_steps"],
+                 f"{row[f'final_{metric}_mean']:.2f} ± {row[f'final_{metric}_std']:.2f}", row[f"final_{metric}_per_seed"],
+                 f"{row[f'all_points_{metric}_mean']:.2f} ± {row[f'all_points_{metric}_std']:.2f}"]
         if with_return:
             cells.append(f"{row['final_return_mean']:.2f} ± {row['final_return_std']:.2f}")
         cells.append("-" if row["wall_seconds"] is None else f"{row['wall_seconds'] / 60:.1f} min")
         lines.append("| " + " | ".join(str(c) for c in cells) + " |")
-    md_path = out_dir / "comparison.md"
+    md_path = out_dir / f"{stem}.md"
     md_path.write_text("\n".join(lines) + "\n")
     return md_path, csv_path
 

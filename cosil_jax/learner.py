@@ -16,6 +16,7 @@ import optax
 from cosil_jax.algorithms import get_algorithm
 from cosil_jax.bucketing import bucket_sizes, length_bucketed, pack_sizes
 from cosil_jax.config import Config
+from cosil_jax.hyper import with_values
 from cosil_jax.losses import Batch, Targets, Trainable
 from cosil_jax.networks import Networks
 from cosil_jax.packing import valid_rows
@@ -35,8 +36,10 @@ class LearnerState(NamedTuple):
 
 class Learner(NamedTuple):
     init: Callable[[jax.Array], LearnerState]
-    # update(state, batch-major Batch, key, progress) -> (state, metrics); progress is
-    # the fraction of the run's env steps taken (BC2SAC's phase switch reads it)
+    # update(state, batch-major Batch, key, progress, hyper=None) -> (state, metrics);
+    # progress is the fraction of the run's env steps taken (BC2SAC's phase switch reads
+    # it); hyper, traced values of some shape-free algo settings (cosil_jax/hyper.py)
+    # that replace the config's, or None for the config's own
     update: Callable
 
 
@@ -52,15 +55,18 @@ def _select(pred, new, old):
 
 
 def make_learner(networks: Networks, cfg: Config, max_episode_steps: int) -> Learner:
-    algo = cfg.algo
-    algorithm = get_algorithm(algo.name)
-    loss_fn = algorithm.make_loss(networks, algo)
-    policy_delay = algorithm.policy_delay(algo)
-    actor_tx = optax.adam(algo.actor_lr)
-    critic_tx = optax.adam(algo.critic_lr)
-    alpha_tx = optax.adam(algo.alpha_lr)
+    algorithm = get_algorithm(cfg.algo.name)
+    policy_delay = algorithm.policy_delay(cfg.algo)
 
-    def init(key: jax.Array) -> LearnerState:
+    def algo_of(hyper):
+        return cfg.algo if hyper is None else with_values(cfg.algo, hyper)
+
+    def optimisers(algo):
+        return optax.adam(algo.actor_lr), optax.adam(algo.critic_lr), optax.adam(algo.alpha_lr)
+
+    def init(key: jax.Array, hyper=None) -> LearnerState:
+        algo = algo_of(hyper)
+        actor_tx, critic_tx, alpha_tx = optimisers(algo)
         params = networks.init(key)
         log_alpha = jnp.log(jnp.asarray(algo.init_alpha, jnp.float32))
         return LearnerState(
@@ -75,7 +81,14 @@ def make_learner(networks: Networks, cfg: Config, max_episode_steps: int) -> Lea
             updates=jnp.zeros((), jnp.int32),
         )
 
-    def update_at(size: tuple[int, int], state: LearnerState, batch: Batch, key: jax.Array, progress: jax.Array):
+    def update_at(size: tuple[int, int], state: LearnerState, batch: Batch, key: jax.Array, progress: jax.Array,
+                  hyper=None):
+        # The loss and optimisers are built here, not once outside, so that traced hyper
+        # values arrive as arguments: length_bucketed's custom_vmap cannot close over a
+        # value batched by an outer vmap (a grid's Dbar).
+        algo = algo_of(hyper)
+        loss_fn = algorithm.make_loss(networks, algo)
+        actor_tx, critic_tx, alpha_tx = optimisers(algo)
         rows, packed = size
         trainable = Trainable(state.actor, state.critic, state.log_alpha)
         targets = Targets(state.target_actor, state.target_critic)
@@ -118,7 +131,7 @@ def make_learner(networks: Networks, cfg: Config, max_episode_steps: int) -> Lea
     pack_buckets = 1 if cfg.train.sample == "transitions" else cfg.train.pack_buckets
     sizes = [(rows, packed) for rows in row_sizes for packed in pack_sizes(rows, batch_size, pack_buckets)]
 
-    def needed(state, batch, key, progress):
+    def needed(state, batch, key, progress, hyper=None):
         return jnp.max(batch.length) + 1, jnp.sum(batch.length + 1)
 
     update = length_bucketed(update_at, sizes, rows_needed=needed)

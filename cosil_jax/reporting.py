@@ -20,7 +20,7 @@ import queue
 import threading
 import time
 from pathlib import Path
-from typing import Sequence
+from typing import Optional, Sequence
 
 import numpy as np
 from tensorboardX import SummaryWriter
@@ -61,14 +61,18 @@ def _seed_key(key) -> tuple:
 
 
 class RunReporter:
-    """Records a run of len(keys) seeds under `out_dir`/seed_<i>/."""
+    """Records len(keys) runs, run i under `out_dir`/seed_<seeds[i]>/, or under
+    run_dirs[i]/seed_<seeds[i]>/ when run_dirs is given (the points of a grid)."""
 
     def __init__(self, out_dir: Path, keys: Sequence, seeds: Sequence[int], total_env_steps: int,
                  progress_every: int, show_progress: bool = True, resumed_at_steps: int = 0,
-                 wall_offset: float = 0.0):
-        """resumed_at_steps and wall_offset continue a resumed run: its env steps and
+                 wall_offset: float = 0.0, run_dirs: Optional[Sequence[Path]] = None):
+        """keys: what each run's callbacks receive to name it (its key or run_id);
+        callbacks from any other run (the padding of a sharded sweep) are ignored.
+        resumed_at_steps and wall_offset continue a resumed run: its env steps and
         elapsed seconds so far; metrics.csv files are then appended to."""
         self.out_dir = Path(out_dir)
+        self._run_dirs = [Path(d) for d in run_dirs] if run_dirs is not None else [self.out_dir] * len(seeds)
         self._append = resumed_at_steps > 0
         self.start_time = time.time() - wall_offset  # wall_seconds count from here
         self._index = {_seed_key(k): i for i, k in enumerate(keys)}
@@ -93,14 +97,20 @@ class RunReporter:
         self.reporter = Reporter(progress=self._progress, evaluation=self._evaluation, progress_every=progress_every)
 
     def seed_dir(self, i: int) -> Path:
-        return self.out_dir / f"seed_{self.seeds[i]}"
+        return self._run_dirs[i] / f"seed_{self.seeds[i]}"
+
+    def _label(self, i: int) -> str:
+        grid_point = "" if self._run_dirs[i] == self.out_dir else f"{self._run_dirs[i].name}, "
+        return f"{grid_point}seed {self.seeds[i]}"
 
     # -- callbacks (run on XLA's callback thread) --------------------------------------
 
     def _progress(self, key, env_steps) -> None:
         if self.stop_requested or self.closed:
             raise TrainingInterrupted("training interrupted")
-        i = self._index[_seed_key(key)]
+        i = self._index.get(_seed_key(key))
+        if i is None:  # padding
+            return
         self._steps[i] = int(env_steps)
         self._bar.update(min(self._steps) - self._bar.n)
 
@@ -109,13 +119,15 @@ class RunReporter:
             raise self.error
         if self.closed:  # a second Ctrl-C left training running: write nothing more
             raise TrainingInterrupted("training interrupted")
-        i = self._index[_seed_key(key)]
+        i = self._index.get(_seed_key(key))
+        if i is None:  # padding
+            return
         row = {name: float(np.asarray(value)) for name, value in record.items()}
         row["wall_seconds"] = round(time.time() - self.start_time, 2)
         bad = [name for name, value in row.items() if not math.isfinite(value)]
         if bad:
             self.error = TrainingDiverged(
-                f"seed {self.seeds[i]}: {', '.join(bad)} became NaN or infinite at env step "
+                f"{self._label(i)}: {', '.join(bad)} became NaN or infinite at env step "
                 f"{int(row['env_steps'])}; the last finite checkpoint is kept in {self.seed_dir(i)}"
             )
             raise self.error
@@ -168,7 +180,7 @@ class RunReporter:
                 self.last_checkpoint[i] = step
                 self._resume_writers[i].save(eval_index, state)
             except Exception as error:  # reported by the next evaluation callback, and by close()
-                self.error = CheckpointFailed(f"seed {self.seeds[i]}: saving the checkpoint of env step {step} "
+                self.error = CheckpointFailed(f"{self._label(i)}: saving the checkpoint of env step {step} "
                                               f"in {self.seed_dir(i)} failed: {error}")
                 return
 

@@ -30,7 +30,7 @@ class ResumePoint(NamedTuple):
     cfg: Config
     seeds: list
     start_eval: int  # the first evaluation period still to run (k + 1)
-    states: Any  # the TrainStates after evaluation k, stacked over seeds when there are several
+    states: Any  # the TrainStates after evaluation k, stacked over seeds (a leading axis, even for one)
     env_steps: int  # env steps per seed at that point
     wall_offset: float  # the run's elapsed seconds at that point
 
@@ -105,6 +105,22 @@ def check_rules(run_dir: Path, cfg: Config) -> None:
 
 def prepare(run_dir: Path) -> ResumePoint:
     """The point to continue run_dir from, after trimming what was written past it."""
+    point, trim = plan(run_dir)
+    trim()
+    return point
+
+
+def saved_evaluations(run_dir: Path) -> set:
+    """The evaluations after which every seed of run_dir saved its training state."""
+    seeds = json.loads((Path(run_dir) / "run.json").read_text())["seeds"]
+    return set.intersection(*[set(checkpoint.all_steps(Path(run_dir) / f"seed_{s}" / "resume")) for s in seeds])
+
+
+def plan(run_dir: Path, at: Optional[int] = None):
+    """(ResumePoint, trim): the point to continue run_dir from, after evaluation `at`
+    (default: the last one every seed saved), and the function that removes what was
+    written past it. Nothing is changed until trim() is called, so that a grid of run
+    directories (cosil sweep) is checked whole before any of it is trimmed."""
     run_dir = Path(run_dir)
     if not (run_dir / "config.yaml").is_file() or not (run_dir / "run.json").is_file():
         raise ConfigError(f"{run_dir} is not a run directory (it lacks config.yaml or run.json)")
@@ -124,7 +140,10 @@ def prepare(run_dir: Path) -> ResumePoint:
         raise ConfigError(f"{run_dir} has no training state that all seeds saved (one is saved after each "
                           f"evaluation; saved evaluations per seed: {[sorted(s) for s in saved]}); remove "
                           f"{run_dir} to train it anew")
-    k = max(common)
+    k = max(common) if at is None else at
+    if k not in common:
+        raise ConfigError(f"{run_dir}: no training state of evaluation {k + 1} for every seed "
+                          f"(saved by all: {sorted(e + 1 for e in common)})")
     template = train_state_template(cfg)
     # Everything is read and checked before anything is trimmed: a failed resume changes nothing.
     states, tables = [], []
@@ -135,11 +154,14 @@ def prepare(run_dir: Path) -> ResumePoint:
                               f"saved after evaluation {k + 1}; the run directory is damaged")
         states.append(checkpoint.restore(seed_dir / "resume", template, step=k))
         tables.append((fieldnames, rows[: k + 1]))
-    for seed_dir, (fieldnames, rows) in zip(seed_dirs, tables):
-        _keep_rows(seed_dir / "metrics.csv", fieldnames, rows)
-        checkpoint.delete_after(seed_dir / "checkpoints", int(float(rows[k]["env_steps"])))
-        checkpoint.delete_after(seed_dir / "resume", k)
-    stacked = states[0] if len(states) == 1 else jax.tree.map(lambda *x: np.stack(x), *states)
+
+    def trim():
+        for seed_dir, (fieldnames, rows) in zip(seed_dirs, tables):
+            _keep_rows(seed_dir / "metrics.csv", fieldnames, rows)
+            checkpoint.delete_after(seed_dir / "checkpoints", int(float(rows[k]["env_steps"])))
+            checkpoint.delete_after(seed_dir / "resume", k)
+
+    stacked = jax.tree.map(lambda *x: np.stack(x), *states)
     env_steps = int(float(tables[0][1][k]["env_steps"]))
     wall = max(float(rows[k].get("wall_seconds") or 0.0) for _, rows in tables)
-    return ResumePoint(cfg, seeds, k + 1, stacked, env_steps, wall)
+    return ResumePoint(cfg, seeds, k + 1, stacked, env_steps, wall), trim

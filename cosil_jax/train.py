@@ -8,7 +8,9 @@
              deterministic evaluation, period metrics
         -> TrainOutput(params, metrics)
 
-`jax.vmap(train)(keys)` is a seed sweep in one compile. A `reporter` (host side, see
+`jax.vmap(train)(keys)` is a seed sweep in one compile, and
+`jax.vmap(train)(keys, None, hyper)` with hyper = {"Dbar": [...], ...} (one value per run;
+cosil_jax/hyper.py names the settings allowed) a hyper-parameter grid in one compile. A `reporter` (host side, see
 cosil_jax/reporting.py) receives progress and evaluation records through
 jax.debug.callback; the pure API passes none and the returned arrays are the record.
 
@@ -33,6 +35,7 @@ from cosil_jax import rollout
 from cosil_jax.algorithms import get_algorithm
 from cosil_jax.config import Config, ConfigError
 from cosil_jax.envs import env_from_config
+from cosil_jax.hyper import with_values
 from cosil_jax.learner import LearnerState, make_learner
 from cosil_jax.networks import Networks, networks_for_env
 
@@ -48,7 +51,8 @@ class TrainState(NamedTuple):
 
 
 class Reporter(NamedTuple):
-    """Host callbacks. Both receive the run's key first, which names the seed under vmap."""
+    """Host callbacks. Both receive the run's id first, which names the run under vmap:
+    its key, unless train was given a run_id."""
 
     progress: Callable  # (key, env_steps) every `progress_every` iterations
     evaluation: Callable  # (key, eval_index, metrics dict, TrainState) after each evaluation
@@ -95,10 +99,10 @@ def _parts(cfg: Config):
     return env, networks, make_learner(networks, cfg, env.max_episode_steps), run_shape(cfg, env.max_episode_steps)
 
 
-def _initial_state(cfg: Config, parts, k_init: jax.Array, k_env: jax.Array) -> TrainState:
+def _initial_state(cfg: Config, parts, k_init: jax.Array, k_env: jax.Array, hyper=None) -> TrainState:
     """Fresh learner and collector (empty buffer, envs reset), before the warm-up."""
     env, networks, learner, shape = parts
-    return TrainState(learner.init(k_init), rollout.init_collector(env, networks, k_env, cfg.train.num_envs, shape.capacity))
+    return TrainState(learner.init(k_init, hyper), rollout.init_collector(env, networks, k_env, cfg.train.num_envs, shape.capacity))
 
 
 def make_train(cfg: Config, reporter: Optional[Reporter] = None, start_eval: int = 0) -> Callable[..., TrainOutput]:
@@ -119,10 +123,12 @@ def make_train(cfg: Config, reporter: Optional[Reporter] = None, start_eval: int
         """The fraction of the run's env steps (after the warm-up) taken so far."""
         return (env_steps - warmup_env_steps).astype(jnp.float32) / tc.total_env_steps
 
-    def behaviour(key, out, expert_action, env_steps):
-        return algorithm.explore(networks, cfg.algo, key, out, expert_action, progress(env_steps))
+    def collect(hyper, params, collector, key, steps, random_actions):
+        algo = cfg.algo if hyper is None else with_values(cfg.algo, hyper)
 
-    def collect(params, collector, key, steps, random_actions):
+        def behaviour(key, out, expert_action, env_steps):
+            return algorithm.explore(networks, algo, key, out, expert_action, progress(env_steps))
+
         def step(c, k):
             return rollout.collect_step(env, networks, params, c, k, random_actions, behaviour), None
 
@@ -130,36 +136,36 @@ def make_train(cfg: Config, reporter: Optional[Reporter] = None, start_eval: int
 
     sample = buffer_lib.sample_transitions if tc.sample == "transitions" else buffer_lib.sample_episodes
 
-    def update(learner_state, collector, key):
+    def update(hyper, learner_state, collector, key):
         buffer, now = collector.buffer, progress(collector.env_steps)
 
         def one(ls, k):
             k_sample, k_update = jax.random.split(k)
             batch = sample(buffer, k_sample, tc.batch_size)
-            return learner.update(ls, batch, k_update, now)
+            return learner.update(ls, batch, k_update, now, hyper)
 
         learner_state, metrics = lax.scan(one, learner_state, jax.random.split(key, shape.updates_per_iteration))
         return learner_state, jax.tree.map(jnp.mean, metrics)
 
-    def iteration(run_key, state: TrainState, inputs):
+    def iteration(run_id, hyper, state: TrainState, inputs):
         index, key = inputs
         k_collect, k_update = jax.random.split(key)
-        collector = collect(state.learner.actor, state.collector, k_collect, tc.steps_per_iteration, False)
-        learner_state, metrics = update(state.learner, collector, k_update)
+        collector = collect(hyper, state.learner.actor, state.collector, k_collect, tc.steps_per_iteration, False)
+        learner_state, metrics = update(hyper, state.learner, collector, k_update)
         if reporter is not None:
             lax.cond(
                 (index + 1) % reporter.progress_every == 0,
-                lambda: jax.debug.callback(reporter.progress, run_key, collector.env_steps),
+                lambda: jax.debug.callback(reporter.progress, run_id, collector.env_steps),
                 lambda: None,
             )
         return TrainState(learner_state, collector), metrics
 
-    def eval_period(run_key, state: TrainState, inputs):
+    def eval_period(run_id, hyper, state: TrainState, inputs):
         eval_index, key = inputs
         k_iter, k_eval = jax.random.split(key)
         index = eval_index * shape.iterations_per_eval + jnp.arange(shape.iterations_per_eval)
         state, metrics = lax.scan(
-            lambda s, x: iteration(run_key, s, x), state,
+            lambda s, x: iteration(run_id, hyper, s, x), state,
             (index, jax.random.split(k_iter, shape.iterations_per_eval)),
         )
         evaluation = rollout.evaluate_policy(env, networks, state.learner.actor, k_eval, tc.num_eval_episodes)
@@ -171,26 +177,31 @@ def make_train(cfg: Config, reporter: Optional[Reporter] = None, start_eval: int
             **{f"train/{k}": jnp.mean(v) for k, v in metrics.items()},
         }
         if reporter is not None:
-            jax.debug.callback(reporter.evaluation, run_key, eval_index, record, state)
+            jax.debug.callback(reporter.evaluation, run_id, eval_index, record, state)
         return state, record
 
-    def init(key: jax.Array) -> TrainState:
+    def init(key: jax.Array, hyper) -> TrainState:
         k_init, k_env, k_warm, _ = jax.random.split(key, 4)
-        state = _initial_state(cfg, (env, networks, learner, shape), k_init, k_env)
-        collector = collect(state.learner.actor, state.collector, k_warm, shape.warmup_steps, True)
+        state = _initial_state(cfg, (env, networks, learner, shape), k_init, k_env, hyper)
+        collector = collect(hyper, state.learner.actor, state.collector, k_warm, shape.warmup_steps, True)
         return state._replace(collector=collector)
 
-    def train(key: jax.Array, state: Optional[TrainState] = None) -> TrainOutput:
+    def train(key: jax.Array, state: Optional[TrainState] = None, hyper: Optional[dict] = None,
+              run_id=None) -> TrainOutput:
+        """hyper: traced values of shape-free algo settings (cosil_jax/hyper.py) that
+        replace the config's, so that a grid over them is one vmapped program; run_id:
+        what the reporter's callbacks receive to tell runs apart (default: the key)."""
         if (state is None) != (start_eval == 0):
             raise ValueError("train(key) starts a run; train(key, state) continues one (make_train's start_eval > 0)")
+        run_id = key if run_id is None else run_id
         k_train = jax.random.split(key, 4)[3]
         if state is None:
-            state = init(key)
+            state = init(key, hyper)
         elif rollout.is_host_env(env):
             restart_key = jax.random.fold_in(key, start_eval)
             state = state._replace(collector=rollout.restart_envs(env, networks, state.collector, restart_key))
         state, metrics = lax.scan(
-            lambda s, x: eval_period(key, s, x), state,
+            lambda s, x: eval_period(run_id, hyper, s, x), state,
             (jnp.arange(start_eval, shape.num_evals), jax.random.split(k_train, shape.num_evals)[start_eval:]),
         )
         return TrainOutput(params=final_params(state.learner), metrics=metrics)

@@ -51,3 +51,26 @@ def tiny_state(tiny_cfg):
     from cosil_jax.train import train_state_template
 
     return jax.tree.map(lambda x: np.zeros(x.shape, x.dtype), train_state_template(tiny_cfg))
+
+
+def ctrl_c_at_second_evaluation(monkeypatch) -> None:
+    """Makes the next run stop as Ctrl-C would, in the second evaluation of whichever
+    run's callback comes first: that run has written its second row, checkpoint and
+    state, the others not. On busy cores XLA may still call another run's callback
+    before the stop takes effect; that run then stops without writing, as if the process
+    had been killed there. monkeypatch.undo() ends it."""
+    import threading
+
+    from cosil_jax.reporting import RunReporter, TrainingInterrupted
+
+    original = RunReporter._evaluation
+    first = threading.Lock()  # held by the first run's second evaluation, in case callbacks run concurrently
+
+    def evaluation(self, key, eval_index, record, state):
+        if int(eval_index) == 1:
+            if not first.acquire(blocking=False):
+                raise TrainingInterrupted("training interrupted")
+            self.stop_requested = True
+        original(self, key, eval_index, record, state)
+
+    monkeypatch.setattr(RunReporter, "_evaluation", evaluation)

@@ -106,6 +106,9 @@ def test_table_and_curves_from_hand_written_runs(tmp_path):
     rows = compare.table_rows(records, "success")
     assert rows[0]["final_success_mean"] == pytest.approx(0.75) and rows[0]["final_success_std"] == pytest.approx(0.25)
     assert rows[1]["final_success_mean"] == pytest.approx(0.4) and rows[1]["final_return_mean"] == pytest.approx(-0.6)
+    # All points: each seed's mean over its evaluations (a: 0.25 and 0.75; b: 0.2 and 0.4).
+    assert rows[0]["all_points_success_mean"] == pytest.approx(0.5) and rows[0]["all_points_success_std"] == pytest.approx(0.25)
+    assert rows[1]["all_points_success_mean"] == pytest.approx(0.3) and rows[1]["all_points_success_std"] == pytest.approx(0.1)
     compare.plot_curves(records, tmp_path / "c.png", "success")
     assert (tmp_path / "c.png").stat().st_size > 5_000
     # A domain without a success flag reports its return once, not in two equal columns.

@@ -2,7 +2,6 @@
 the run is the same, bit for bit, as if it had never stopped."""
 import csv
 import json
-import threading
 from pathlib import Path
 
 import jax
@@ -12,9 +11,9 @@ import yaml
 
 import cosil_jax as cj
 from cosil_jax import checkpoint, cli, resume
-from cosil_jax.reporting import RunReporter, TrainingInterrupted
+from cosil_jax.reporting import TrainingInterrupted
 from cosil_jax.train import Reporter, TrainState, train_state_template
-from tests.conftest import TINY
+from tests.conftest import TINY, ctrl_c_at_second_evaluation
 
 THREE_EVALS = {**TINY, "train.total_env_steps": 480}
 
@@ -93,20 +92,8 @@ def test_cli_resume_after_ctrl_c_equals_an_uninterrupted_run(tmp_path, monkeypat
 
     # Ctrl-C in the second evaluation of whichever seed's callback runs first: that seed
     # has written its second row, checkpoint and state, the other not. The resume must
-    # start after evaluation 0 and recompute what the first seed wrote after it. On busy
-    # cores XLA may still call the other seed's callback before the stop takes effect;
-    # that seed then stops without writing, as if the process had been killed there.
-    original = RunReporter._evaluation
-    first = threading.Lock()  # held by the first seed's second evaluation, in case callbacks run concurrently
-
-    def ctrl_c_at_second_evaluation(self, key, eval_index, record, state):
-        if int(eval_index) == 1:
-            if not first.acquire(blocking=False):
-                raise TrainingInterrupted("training interrupted")
-            self.stop_requested = True
-        original(self, key, eval_index, record, state)
-
-    monkeypatch.setattr(RunReporter, "_evaluation", ctrl_c_at_second_evaluation)
+    # start after evaluation 0 and recompute what the first seed wrote after it.
+    ctrl_c_at_second_evaluation(monkeypatch)
     assert cli.main([*common, "--out", str(cut)]) == 130
     monkeypatch.undo()
     assert "`cosil resume" in capsys.readouterr().err
