@@ -26,9 +26,13 @@ logging.getLogger("absl").addFilter(
 def _manager(directory: Path, read_only: bool = False, keep=None) -> ocp.CheckpointManager:
     # A reader keeps and saves nothing; saying so avoids orbax's warnings that it overrode
     # max_to_keep and save_interval_steps for a read-only manager.
+    # Each process reads and writes its checkpoints alone: in a multi-host run only process
+    # 0 saves (cosil_jax/launch.py), so orbax must not wait for the others at a barrier.
+    me = jax.process_index()
     options = ocp.CheckpointManagerOptions(
         max_to_keep=None if read_only else keep, save_interval_steps=0 if read_only else 1,
         enable_async_checkpointing=False, read_only=read_only, create=not read_only,
+        multiprocessing_options=ocp.options.MultiprocessingOptions(primary_host=me, active_processes={me}),
     )
     return ocp.CheckpointManager(Path(directory).absolute(), options=options)
 

@@ -119,6 +119,9 @@ def initialize_distributed(coordinator: Optional[str], num_processes: Optional[i
                           f"got coordinator={coordinator}, num_processes={num_processes}, process_id={process_id}")
     jax.config.update("jax_cpu_collectives_implementation", "gloo")  # only read by the CPU backend
     jax.distributed.initialize(coordinator, num_processes=num_processes, process_id=process_id)
+    # Arrays made outside the jit (an MJX model's data, keys) go to this process's own
+    # first device, not to the global first one, which another process holds.
+    jax.config.update("jax_default_device", jax.local_devices()[0])
 
 
 def _int_env(name: str) -> Optional[int]:

@@ -15,7 +15,7 @@ import jax.numpy as jnp
 from brax.envs.base import Env
 from jax import lax
 
-from envs_mjx._mjx import load_model, mjx
+from envs_mjx._mjx import load_model, make_data, mjx
 
 MOVE_SUBSTEPS = 100
 SETTLE_SUBSTEPS = 100
@@ -32,7 +32,7 @@ class BumpsEnv(Env):
 
     def __init__(self, asset: str):
         mj_model, self._model = load_model(asset)
-        self._data0 = mjx.make_data(self._model)
+        self._data0 = make_data(self._model)
         self._bump_height = jnp.asarray([mj_model.body(f"bump{i}").pos[2] for i in (1, 2)], jnp.float32)
 
     @property

@@ -27,7 +27,20 @@ def load_model(asset: str) -> tuple["mujoco.MjModel", "mjx.Model"]:
     """Returns the host MjModel and its device copy for an XML file in envs_mjx/assets."""
     path = resources.files("envs_mjx") / "assets" / asset
     mj_model = mujoco.MjModel.from_xml_path(os.fspath(path))
-    return mj_model, mjx.put_model(mj_model)
+    return mj_model, mjx.put_model(mj_model, device=local_device())
+
+
+def make_data(model: "mjx.Model") -> "mjx.Data":
+    """mjx.make_data on this process's device."""
+    return mjx.make_data(model, device=local_device())
+
+
+def local_device():
+    """This process's first device. MJX's default is jax.devices()[0], which in a
+    multi-host run belongs to process 0, where no other process may place arrays."""
+    import jax
+
+    return jax.local_devices()[0]
 
 
 __all__ = ["load_model", "mjx", "mujoco"]

@@ -20,7 +20,7 @@ import jax
 import jax.numpy as jnp
 from brax.envs.base import Env, State
 
-from envs_mjx._mjx import load_model, mjx
+from envs_mjx._mjx import load_model, make_data, mjx
 
 MAX_SPEED = 0.07
 MAX_POSITION = 1.1
@@ -49,7 +49,7 @@ class CarFlag(Env):
     def __init__(self, reward_requires_zone: bool = True):
         self.reward_requires_zone = bool(reward_requires_zone)
         _, self._model = load_model("car_flag.xml")
-        self._data0 = mjx.make_data(self._model)
+        self._data0 = make_data(self._model)
 
     @property
     def backend(self) -> str:
