@@ -485,18 +485,24 @@ def _add_launch_args(parser) -> None:
     group.add_argument("--process-id", type=int, help="this process's index, 0 first (or JAX_PROCESS_ID)")
 
 
+def _run_config(run_dir: Path):
+    """(config, seeds) of a run directory, or a clear error for anything else."""
+    import cosil_jax as cj
+
+    if not (run_dir / "config.yaml").is_file() or not (run_dir / "run.json").is_file():
+        hint = "; it is a sweep: name one of its grid points" if (run_dir / "sweep.json").is_file() else ""
+        raise cj.ConfigError(f"{run_dir} is not a run directory (no config.yaml and run.json){hint}")
+    return cj.load_config(run_dir / "config.yaml"), json.loads((run_dir / "run.json").read_text())["seeds"]
+
+
 def _eval(args) -> int:
     import jax
 
-    import cosil_jax as cj
     from cosil_jax import checkpoint
     from cosil_jax.train import make_evaluate, params_template
 
     run_dir = Path(args.run_dir)
-    if not (run_dir / "config.yaml").is_file():
-        raise cj.ConfigError(f"{run_dir} is not a run directory (no config.yaml)")
-    cfg = cj.load_config(run_dir / "config.yaml")
-    seeds = json.loads((run_dir / "run.json").read_text())["seeds"]
+    cfg, seeds = _run_config(run_dir)
     template = params_template(cfg)
     evaluate = make_evaluate(cfg, args.episodes)  # one compile for all seeds
     for seed in seeds:
@@ -520,10 +526,7 @@ def _render(args) -> int:
     from cosil_jax.train import params_template
 
     run_dir = Path(args.run_dir)
-    if not (run_dir / "config.yaml").is_file():
-        raise cj.ConfigError(f"{run_dir} is not a run directory (no config.yaml)")
-    cfg = cj.load_config(run_dir / "config.yaml")
-    seeds = json.loads((run_dir / "run.json").read_text())["seeds"]
+    cfg, seeds = _run_config(run_dir)
     seed = seeds[0] if args.seed is None else args.seed
     if seed not in seeds:
         raise cj.ConfigError(f"--seed {seed}: the run has seeds {seeds}")
@@ -540,12 +543,16 @@ def _render(args) -> int:
         actor = checkpoint.restore(directory, params_template(cfg), step=step)["actor"]
         label = f"{cfg.algo.name} seed {seed} @{step}"
     frames = []
-    for episode in range(args.episodes):
-        key = jax.random.PRNGKey(args.render_seed + episode)
-        played = render.episode_frames(cfg, actor, key, label)
-        if args.beside_expert and actor is not None:
-            played = render.side_by_side(played, render.episode_frames(cfg, None, key, "expert"))
-        frames += played
+    renderer = render.EpisodeRenderer(cfg)
+    try:
+        for episode in range(args.episodes):
+            key = jax.random.PRNGKey(args.render_seed + episode)
+            played = renderer(actor, key, label)
+            if args.beside_expert and actor is not None:
+                played = render.side_by_side(played, renderer(None, key, "expert"))
+            frames += played
+    finally:
+        renderer.close()
     path = render.save_animation(frames[:: args.every], Path(args.out), scale=args.scale)
     print(f"wrote {path}: {args.episodes} episode(s), {len(frames)} frames")
     return 0

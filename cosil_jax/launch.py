@@ -42,7 +42,7 @@ class Layout(NamedTuple):
 def layout(num_runs: int) -> Layout:
     """All devices when there are at least as many runs, else one device per run."""
     devices = jax.devices()
-    if len(devices) == 1 or num_runs == 1 and jax.process_count() == 1:
+    if len(devices) == 1 or (num_runs == 1 and jax.process_count() == 1):
         return Layout(None, num_runs, num_runs)
     if jax.process_count() == 1:
         devices = devices[:num_runs]  # fewer runs than devices: no padding

@@ -36,11 +36,10 @@ FRAME = 240  # pixels: the scene's height (and width, for square scenes)
 PANEL = 56  # pixels of text and observation below the scene
 
 
-def play(cfg: Config, actor_params: Optional[dict], key: jax.Array):
-    """One deterministic episode: (the reset key, the stacked env states s_0..s_T, the
-    actions a_0..a_{T-1}, the number of steps T). actor_params None plays the expert."""
-    env = env_from_config(cfg.env)
-    networks = networks_for(cfg, env)
+def make_play(env, networks):
+    """play(actor_params, key) -> (the reset key, the stacked env states s_0..s_T, the
+    actions a_0..a_{T-1}, the number of steps T) of one deterministic episode;
+    actor_params None plays the expert. Compiled once per kind (policy or expert)."""
     steps = env.max_episode_steps
 
     def run(params, key):
@@ -62,12 +61,15 @@ def play(cfg: Config, actor_params: Optional[dict], key: jax.Array):
         _, (states, actions, alive) = jax.lax.scan(step, (state, actor, jnp.ones(())), None, length=steps)
         return state, states, actions, alive
 
-    first, states, actions, alive = jax.jit(run)(actor_params, key)
-    if rollout.is_host_env(env):
-        env.base.close()
-    length = int(np.sum(np.asarray(alive)))  # steps taken while the episode ran
-    states = jax.tree.map(lambda a, b: np.concatenate([np.asarray(a)[None], np.asarray(b)[:length]]), first, states)
-    return key, states, np.asarray(actions)[:length], length
+    run = jax.jit(run)
+
+    def play(actor_params, key):
+        first, states, actions, alive = run(actor_params, key)
+        length = int(np.sum(np.asarray(alive)))  # steps taken while the episode ran
+        states = jax.tree.map(lambda a, b: np.concatenate([np.asarray(a)[None], np.asarray(b)[:length]]), first, states)
+        return key, states, np.asarray(actions)[:length], length
+
+    return play
 
 
 def _at(tree, t):
@@ -261,14 +263,39 @@ def with_panel(frame: np.ndarray, lines: list, picture: Optional[np.ndarray]) ->
     return np.asarray(canvas)
 
 
+class EpisodeRenderer:
+    """renderer(actor_params, key, label) -> the frames of one deterministic episode of
+    cfg's env, each with its panel (actor_params None: the expert). The env and the
+    compiled episode are made once for all episodes; close() ends a host env."""
+
+    def __init__(self, cfg: Config):
+        self._draw = SCENES.get(cfg.env.name)
+        if self._draw is None:
+            raise ValueError(f"no renderer for {cfg.env.name!r}; renderable: {', '.join(sorted(SCENES))}")
+        self._cfg = cfg
+        self._env = env_from_config(cfg.env)
+        self._play = make_play(self._env, networks_for(cfg, self._env))
+
+    def __call__(self, actor_params: Optional[dict], key: jax.Array, label: str) -> list:
+        reset_key, states, actions, length = self._play(actor_params, key)
+        return _with_panels(self._draw(self._env, self._cfg.env, states, reset_key, actions),
+                            states, actions, length, label)
+
+    def close(self) -> None:
+        if rollout.is_host_env(self._env):
+            self._env.base.close()
+
+
 def episode_frames(cfg: Config, actor_params: Optional[dict], key: jax.Array, label: str) -> list:
     """The frames of one deterministic episode, each with its panel."""
-    env = env_from_config(cfg.env)
-    draw = SCENES.get(cfg.env.name)
-    if draw is None:
-        raise ValueError(f"no renderer for {cfg.env.name!r}; renderable: {', '.join(sorted(SCENES))}")
-    reset_key, states, actions, length = play(cfg, actor_params, key)
-    frames = draw(env, cfg.env, states, reset_key, actions)
+    renderer = EpisodeRenderer(cfg)
+    try:
+        return renderer(actor_params, key, label)
+    finally:
+        renderer.close()
+
+
+def _with_panels(frames, states, actions, length: int, label: str) -> list:
     out, total = [], 0.0
     for t, frame in enumerate(frames):
         obs = np.asarray(states.obs[t])
