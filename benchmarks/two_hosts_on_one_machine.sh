@@ -16,8 +16,9 @@ run=(cosil train configs/car_flag/cosil.yaml --seeds 4 "${tiny[@]}" --no-progres
 mkdir -p "$(dirname "$out")"
 "${run[@]}" --out "$out/two_processes" --coordinator "localhost:$port" --num-processes 2 --process-id 1 \
     > "$out.process_1.log" 2>&1 &
+process_1=$!
 "${run[@]}" --out "$out/two_processes" --coordinator "localhost:$port" --num-processes 2 --process-id 0
-wait
+wait "$process_1"  # fails the script if process 1 failed
 echo "process 1 said: $(tail -n 1 "$out.process_1.log")"
 "${run[@]}" --out "$out/one_process" > /dev/null
 python - "$out" <<'PY'

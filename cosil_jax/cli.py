@@ -76,6 +76,9 @@ def _resume_run(run_dir: Path, show_progress: bool):
     from cosil_jax import launch, resume
     from cosil_jax.train import run_shape
 
+    if (run_dir / "run.json").is_file() and "grid_point" in json.loads((run_dir / "run.json").read_text()):
+        raise cj.ConfigError(f"{run_dir} is one point of a sweep, whose points run as one program: "
+                             f"resume the sweep, `cosil resume {run_dir.parent}`")
     point, trim = resume.plan(run_dir)
     if launch.is_writer():  # the other processes of a multi-host run only read
         trim()
@@ -83,7 +86,7 @@ def _resume_run(run_dir: Path, show_progress: bool):
     print(f"resuming {run_dir}: {point.start_eval} of {shape.num_evals} evaluations done "
           f"({point.env_steps} env steps per seed)")
     if point.start_eval == shape.num_evals:  # stopped after its last evaluation, before the summary
-        return 0, _finish(run_dir, point.seeds, point.wall_offset)
+        return 0, _finish(run_dir, point.seeds, point.wall_offset) if launch.is_writer() else None
     return _sweep(point.cfg, point.seeds, run_dir, show_progress, start_eval=point.start_eval,
                   states=point.states, wall_offset=point.wall_offset, resumed_at_steps=point.env_steps)
 
@@ -329,8 +332,13 @@ def _compare(args) -> int:
         raise cj.ConfigError(f"no config for {', '.join(missing)} in {config_dir}; available: {', '.join(available)}")
     overrides = _overrides(args)
     configs = {a: cj.load_config(config_dir / f"{a}.yaml", overrides) for a in algos}  # all errors before any run
+    import jax
+
+    if jax.process_count() > 1 and not args.out:
+        raise cj.ConfigError("a multi-host compare needs --out (the default name holds each host's own time)")
     out = Path(args.out or f"runs/compare_{args.domain}_{time.strftime('%Y%m%d-%H%M%S')}")
-    out.mkdir(parents=True, exist_ok=True)
+    if launch.is_writer():
+        out.mkdir(parents=True, exist_ok=True)
     for algo, cfg in configs.items():
         run_dir = out / algo
         status = _run_status(run_dir, cfg, args.seeds)
@@ -371,6 +379,8 @@ def _grid_sweep(args) -> int:
     points = grid_lib.points(grid)
     configs = [cj.load_config(args.config, {**overrides, **point}) for point in points]  # all errors first
     names = [grid_lib.point_name(point) for point in points]
+    if len(set(names)) < len(names):
+        raise cj.ConfigError(f"two grid points share a name (values closer than 10 digits): {names}")
     out = _new_run_dir(Path(args.out or f"runs/sweep_{base.env.name}_{base.algo.name}_{time.strftime('%Y%m%d-%H%M%S')}"))
     seeds = [base.seed + i for i in range(args.seeds)]
     for point, cfg, name in zip(points, configs, names):
@@ -424,25 +434,36 @@ def _resume_sweep(out: Path, show_progress: bool) -> int:
 
     from cosil_jax import launch, resume
 
+    from cosil_jax.train import run_shape
+
+    if (out / "diverged.txt").is_file():
+        raise cj.ConfigError(f"{out} stopped because training diverged ({(out / 'diverged.txt').read_text().strip()}); "
+                             "resuming would repeat it: change the config and sweep anew")
     names, seeds, run_dirs, run_seeds, hyper = _sweep_runs(out)
-    unfinished = [out / n for n in names if not (out / n / "summary.json").is_file()]
+    # Points finished before an interruption (while the summaries were written) stay as
+    # they are; the others run on as one program.
+    todo = [i for i, d in enumerate(run_dirs) if not (d / "summary.json").is_file()]
+    unfinished = sorted({run_dirs[i] for i in todo}, key=run_dirs.index)
     if not unfinished:
         return _finish_sweep(out, 0, {"wall_seconds": None})
     saved = [resume.saved_evaluations(d) for d in unfinished]
     if not all(saved):
         raise cj.ConfigError(f"{out}: a grid point saved no training state yet; remove {out} to start the sweep anew")
     k = min(max(s) for s in saved)
-    plans = [resume.plan(out / n, at=k) for n in names]  # every point is checked before any is trimmed
+    plans = [resume.plan(d, at=k) for d in unfinished]  # every point is checked before any is trimmed
     if launch.is_writer():
         for _, trim in plans:
             trim()
     points = [point for point, _ in plans]
     cfg, env_steps = points[0].cfg, points[0].env_steps
-    states = jax.tree.map(lambda *x: np.concatenate(x), *[p.states for p in points])
+    wall = max(p.wall_offset for p in points)
     print(f"resuming the sweep {out}: {k + 1} evaluations done ({env_steps} env steps per run)")
-    code, summary = _sweep(cfg, run_seeds, out, show_progress, start_eval=k + 1, states=states,
-                           wall_offset=max(p.wall_offset for p in points), resumed_at_steps=env_steps,
-                           hyper=hyper, run_dirs=run_dirs)
+    if k + 1 == run_shape(cfg, cj.envs.env_spec(cfg.env.name).max_episode_steps).num_evals:
+        return _finish_sweep(out, 0, {"wall_seconds": wall})  # stopped after the last evaluation
+    states = jax.tree.map(lambda *x: np.concatenate(x), *[p.states for p in points])
+    code, summary = _sweep(cfg, [run_seeds[i] for i in todo], out, show_progress, start_eval=k + 1, states=states,
+                           wall_offset=wall, resumed_at_steps=env_steps,
+                           hyper={name: v[todo] for name, v in hyper.items()}, run_dirs=[run_dirs[i] for i in todo])
     return _finish_sweep(out, code, summary)
 
 
@@ -456,7 +477,7 @@ def _finish_sweep(out: Path, code: int, summary) -> int:
         return _report(code, summary, out)
     names, seeds = _sweep_runs(out)[:2]
     for name in names:
-        if summary["wall_seconds"] is not None:
+        if summary["wall_seconds"] is not None and not (out / name / "summary.json").is_file():
             _finish(out / name, seeds, summary["wall_seconds"])
     record = json.loads((out / "sweep.json").read_text())
     cfg_env = yaml.safe_load((out / names[0] / "config.yaml").read_text())

@@ -54,4 +54,4 @@ def points(grid: dict) -> list:
 
 def point_name(point: dict) -> str:
     """{'algo.Dbar': 0.5, 'algo.actor_lr': 0.0003} -> 'Dbar=0.5,actor_lr=0.0003'."""
-    return ",".join(f"{key.split('.', 1)[1]}={value:g}" for key, value in point.items())
+    return ",".join(f"{key.split('.', 1)[1]}={value:.10g}" for key, value in point.items())

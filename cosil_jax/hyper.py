@@ -13,7 +13,7 @@ Layer: types.
 import dataclasses
 from typing import Mapping
 
-from cosil_jax.config import AlgoConfig, ConfigError
+from cosil_jax.config import AlgoConfig, Config, ConfigError
 
 # AlgoConfig fields that only enter the program as numbers (appendix G.2's grids, and the
 # optimiser and TD settings). Kept explicit: a new field is shape-free only once checked.
@@ -26,19 +26,19 @@ TRACEABLE = (
 
 def check_traceable(dotted_keys) -> None:
     """Refuses keys that a one-compile grid cannot vary, naming the ones it can."""
+    sections = {f.name: f.type for f in dataclasses.fields(Config)}
     for key in dotted_keys:
         section, _, name = key.partition(".")
+        known = section in sections and dataclasses.is_dataclass(sections[section]) and \
+            name in {f.name for f in dataclasses.fields(sections[section])}
+        if not known:
+            raise ConfigError(f"--grid {key}: unknown setting; sweepable: {', '.join('algo.' + n for n in TRACEABLE)}")
         if section != "algo" or name not in TRACEABLE:
             raise ConfigError(
                 f"--grid {key}: a grid varies only settings that change no shape or compiled branch "
                 f"(one program, one compile); {key} does. Sweepable: "
                 f"{', '.join('algo.' + n for n in TRACEABLE)}. Run other settings as separate `cosil train` runs."
             )
-
-
-def values(algo: AlgoConfig) -> dict:
-    """The traceable settings of algo, name -> float."""
-    return {name: float(getattr(algo, name)) for name in TRACEABLE}
 
 
 def with_values(algo: AlgoConfig, new: Mapping) -> AlgoConfig:

@@ -68,8 +68,9 @@ def _pad(tree, extra: int):
 def run(train, lay: Layout, keys, states=None, hyper=None, run_ids=None):
     """jit(vmap(train)) over the runs (or jit(train) for one run on one device), laid out
     per `lay`. keys [N, 2]; states, hyper and run_ids: per-run pytrees with a leading N
-    axis, or None. Returns the per-run outputs for the N real runs (on the processes that
-    can address them; None elsewhere)."""
+    axis, or None. Returns the per-run outputs of the N real runs, or None in a multi-host
+    run (each process holds only its devices' runs; the reporter on process 0 has
+    recorded them all)."""
     if lay.mesh is None:
         if lay.num_runs == 1:
             take = (lambda t: None if t is None else jax.tree.map(lambda x: x[0], t))

@@ -35,7 +35,7 @@ class LearnerState(NamedTuple):
 
 
 class Learner(NamedTuple):
-    init: Callable[[jax.Array], LearnerState]
+    init: Callable[..., LearnerState]  # init(key, hyper=None)
     # update(state, batch-major Batch, key, progress, hyper=None) -> (state, metrics);
     # progress is the fraction of the run's env steps taken (BC2SAC's phase switch reads
     # it); hyper, traced values of some shape-free algo settings (cosil_jax/hyper.py)

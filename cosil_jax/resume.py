@@ -103,13 +103,6 @@ def check_rules(run_dir: Path, cfg: Config) -> None:
                           "(nothing was changed)")
 
 
-def prepare(run_dir: Path) -> ResumePoint:
-    """The point to continue run_dir from, after trimming what was written past it."""
-    point, trim = plan(run_dir)
-    trim()
-    return point
-
-
 def saved_evaluations(run_dir: Path) -> set:
     """The evaluations after which every seed of run_dir saved its training state."""
     seeds = json.loads((Path(run_dir) / "run.json").read_text())["seeds"]

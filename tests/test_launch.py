@@ -123,6 +123,7 @@ def test_grid_parsing_and_names():
 
 @pytest.mark.parametrize("texts, message", [
     (["network.rnn_size=16,32"], "change no shape"),
+    (["algo.dbar=0,1"], "unknown setting"),
     (["algo.name=sac,cosil"], "Sweepable: algo.gamma"),
     (["algo.Dbar=0,abc"], "is not a number"),
     (["algo.Dbar=0,0"], "listed twice"),
