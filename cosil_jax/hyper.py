@@ -11,7 +11,7 @@ size, number of envs, the algorithm's name, D's form) cannot be swept this way.
 Layer: types.
 """
 import dataclasses
-from typing import Mapping
+from typing import Mapping, Optional
 
 from cosil_jax.config import AlgoConfig, Config, ConfigError
 
@@ -41,8 +41,11 @@ def check_traceable(dotted_keys) -> None:
             )
 
 
-def with_values(algo: AlgoConfig, new: Mapping) -> AlgoConfig:
-    """algo with some traceable settings replaced (by floats or traced scalars)."""
+def with_values(algo: AlgoConfig, new: Optional[Mapping]) -> AlgoConfig:
+    """algo with some traceable settings replaced (by floats or traced scalars); None
+    replaces nothing (a run that is no grid point)."""
+    if new is None:
+        return algo
     unknown = set(new) - set(TRACEABLE)
     if unknown:
         raise ConfigError(f"not traceable: {sorted(unknown)}; traceable: {', '.join(TRACEABLE)}")

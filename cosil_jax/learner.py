@@ -58,14 +58,11 @@ def make_learner(networks: Networks, cfg: Config, max_episode_steps: int) -> Lea
     algorithm = get_algorithm(cfg.algo.name)
     policy_delay = algorithm.policy_delay(cfg.algo)
 
-    def algo_of(hyper):
-        return cfg.algo if hyper is None else with_values(cfg.algo, hyper)
-
     def optimisers(algo):
         return optax.adam(algo.actor_lr), optax.adam(algo.critic_lr), optax.adam(algo.alpha_lr)
 
     def init(key: jax.Array, hyper=None) -> LearnerState:
-        algo = algo_of(hyper)
+        algo = with_values(cfg.algo, hyper)
         actor_tx, critic_tx, alpha_tx = optimisers(algo)
         params = networks.init(key)
         log_alpha = jnp.log(jnp.asarray(algo.init_alpha, jnp.float32))
@@ -86,7 +83,7 @@ def make_learner(networks: Networks, cfg: Config, max_episode_steps: int) -> Lea
         # The loss and optimisers are built here, not once outside, so that traced hyper
         # values arrive as arguments: length_bucketed's custom_vmap cannot close over a
         # value batched by an outer vmap (a grid's Dbar).
-        algo = algo_of(hyper)
+        algo = with_values(cfg.algo, hyper)
         loss_fn = algorithm.make_loss(networks, algo)
         actor_tx, critic_tx, alpha_tx = optimisers(algo)
         rows, packed = size

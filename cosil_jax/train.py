@@ -124,7 +124,7 @@ def make_train(cfg: Config, reporter: Optional[Reporter] = None, start_eval: int
         return (env_steps - warmup_env_steps).astype(jnp.float32) / tc.total_env_steps
 
     def collect(hyper, params, collector, key, steps, random_actions):
-        algo = cfg.algo if hyper is None else with_values(cfg.algo, hyper)
+        algo = with_values(cfg.algo, hyper)
 
         def behaviour(key, out, expert_action, env_steps):
             return algorithm.explore(networks, algo, key, out, expert_action, progress(env_steps))
