@@ -10,6 +10,8 @@ switches that tell them apart. The training loop never branches on the name.
   advisor  w D + (1 - w) L_SAC with w = exp(-alpha_adv D(mu, pi_IL)) from an auxiliary
            imitation-only head pi_IL (appendix eq. 8-9), off-policy on SAC
   td3      recurrent TD3 (continuous actions only)
+  ppo      recurrent PPO, on-policy (cosil_jax/on_policy.py)
+  adv_on   PPO with ADVISOR's pi_IL head and weight w (ADV-On; discrete actions only)
 
 Layer: assembly.
 """
@@ -21,6 +23,7 @@ from cosil_jax import exploration
 from cosil_jax.config import AlgoConfig
 from cosil_jax.imitation_losses import make_imitation_loss
 from cosil_jax.losses import ENTROPY, IMITATION, make_actor_critic_loss
+from cosil_jax.ppo_losses import make_ppo_loss
 from cosil_jax.td3_losses import make_td3_loss
 
 
@@ -34,9 +37,14 @@ class Algorithm(NamedTuple):
     # the actor carries an auxiliary imitation-only head pi_IL (ADVISOR)
     il_head: bool = False
     discrete: bool = True  # defined for discrete action spaces
+    # defined for continuous ones; where not, the reason, which a ConfigError names
+    continuous: bool | str = True
     uses_expert: bool = True  # reads mu(s) (SAC and TD3 do not)
     critic: bool = True  # trains a critic (BC and DAgger do not)
     target_actor: bool = False  # keeps a Polyak copy of the actor (TD3's target policy)
+    # the loop shape: learns from its own fresh rollouts (cosil_jax/on_policy.py), with a
+    # state-value critic V(h), instead of from a replay buffer
+    on_policy: bool = False
 
 
 def _actor_critic(bonus, **kwargs):
@@ -60,6 +68,10 @@ ALGORITHMS = {
     ),
     "td3": Algorithm(make_td3_loss, explore=exploration.gaussian_noise, policy_delay=lambda cfg: cfg.policy_delay,
                      discrete=False, uses_expert=False, target_actor=True),
+    "ppo": Algorithm(make_ppo_loss, uses_expert=False, on_policy=True),
+    "adv_on": Algorithm(make_ppo_loss, il_head=True, on_policy=True,
+                        continuous="ADV-On is defined for discrete actions only, as the official ADVISOR code "
+                                   "(appendix H.2)"),
 }
 
 

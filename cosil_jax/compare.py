@@ -76,6 +76,10 @@ def table_rows(records: Sequence[RunRecord], metric: str, label: str = "algorith
             rows[-1].update({"final_return_mean": float(r.returns[:, -1].mean()),
                              "final_return_std": float(r.returns[:, -1].std())})
         rows[-1]["wall_seconds"] = None if r.wall_seconds is None else round(r.wall_seconds, 1)
+        # All seeds' env steps (warm-up included) per second of the whole run, compile
+        # included: what on-policy learners trade samples for.
+        rows[-1]["env_steps_per_second"] = (None if not r.wall_seconds
+                                            else round(len(r.seeds) * int(r.env_steps[-1]) / r.wall_seconds, 1))
     return rows
 
 
@@ -91,7 +95,7 @@ def write_table(records: Sequence[RunRecord], out_dir: Path, metric: str, label:
         writer.writerows(rows)
     with_return = metric != "return"
     header = [label, "seeds", "env steps", f"final eval {metric} (mean ± std)", "per seed", "all points (mean ± std)"]
-    header += ["final return (mean ± std)"] * with_return + ["wall"]
+    header += ["final return (mean ± std)"] * with_return + ["wall", "env steps/s (all seeds)"]
     lines = ["| " + " | ".join(header) + " |", "|" + " --- |" * len(header)]
     for row in rows:
         cells = [row[label], row["seeds"], row["env_steps"],
@@ -100,6 +104,7 @@ def write_table(records: Sequence[RunRecord], out_dir: Path, metric: str, label:
         if with_return:
             cells.append(f"{row['final_return_mean']:.2f} ± {row['final_return_std']:.2f}")
         cells.append("-" if row["wall_seconds"] is None else f"{row['wall_seconds'] / 60:.1f} min")
+        cells.append("-" if row["env_steps_per_second"] is None else f"{row['env_steps_per_second']:.0f}")
         lines.append("| " + " | ".join(str(c) for c in cells) + " |")
     md_path = out_dir / f"{stem}.md"
     md_path.write_text("\n".join(lines) + "\n")

@@ -75,6 +75,15 @@ class AlgoConfig:
     target_noise: float = 0.2  # td3: std of the target policy smoothing noise
     target_noise_clip: float = 0.5  # td3: the smoothing noise is clipped to +-this
     policy_delay: int = 2  # td3: critic updates per actor and target update
+    # On-policy learners, ppo and adv_on (cosil_jax/on_policy.py). Each iteration's rollout
+    # is train.steps_per_iteration steps of each of train.num_envs envs.
+    gae_lambda: float = 0.95  # GAE's lambda (appendix table 2: PPO 0.95, ADV-On 1.0)
+    clip_eps: float = 0.2  # the probability ratio is clipped to 1 +- clip_eps
+    ppo_epochs: int = 4  # passes over each rollout
+    num_minibatches: int = 4  # each pass splits the envs' whole sequences into this many minibatches
+    value_coef: float = 0.5  # weight of the value loss (V - R)^2 / 2
+    entropy_coef: float = 0.01  # weight of the entropy bonus
+    max_grad_norm: float = 0.5  # each network's gradient is clipped to this global norm
 
 
 @dataclasses.dataclass(frozen=True)

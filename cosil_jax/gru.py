@@ -53,34 +53,41 @@ def _gates(w_h, b_h, h, x_r, x_z, x_n, dtype):
     return r, z, n, h_n
 
 
-def gru_scan(w_h, b_h, x_proj, h0, dtype=jnp.float32):
+def gru_scan(w_h, b_h, x_proj, h0, dtype=jnp.float32, resets=None):
     """Hidden states [T, B, H] for projected inputs x_proj [T, B, 3H] from h0 [B, H].
 
-    `dtype` is the operand precision of the hidden matmuls (cosil_jax/precision.py)."""
-    return _gru_scan(w_h, b_h, x_proj, h0, dtype)
+    `dtype` is the operand precision of the hidden matmuls (cosil_jax/precision.py).
+    resets [T, B] (bool), where given, marks the steps that begin a new episode: the
+    state entering them is zeroed, so no history (and no gradient) crosses the boundary.
+    On-policy rollouts need it (cosil_jax/on_policy.py); replayed whole episodes do not."""
+    keep = jnp.ones(x_proj.shape[:-1] + (1,), x_proj.dtype) if resets is None else (~resets)[..., None].astype(x_proj.dtype)
+    return _gru_scan(w_h, b_h, x_proj, h0, keep, dtype)
 
 
-@functools.partial(jax.custom_vjp, nondiff_argnums=(4,))
-def _gru_scan(w_h, b_h, x_proj, h0, dtype):
-    def step(h, x_gates):
+@functools.partial(jax.custom_vjp, nondiff_argnums=(5,))
+def _gru_scan(w_h, b_h, x_proj, h0, keep, dtype):
+    def step(h, inputs):
+        keep_t, *x_gates = inputs
+        h = keep_t * h
         r, z, n, _ = _gates(w_h, b_h, h, *x_gates, dtype)
         h = (1.0 - z) * n + z * h
         return h, h
 
     # Each gate's inputs as its own [T, B, H] array: a loop body that reads several slices
     # of one per-step array is not vectorised by XLA's CPU backend (3x slower).
-    return lax.scan(step, h0, tuple(jnp.split(x_proj, 3, axis=-1)))[1]
+    return lax.scan(step, h0, (keep, *jnp.split(x_proj, 3, axis=-1)))[1]
 
 
-def _gru_fwd(w_h, b_h, x_proj, h0, dtype):
-    hs = _gru_scan(w_h, b_h, x_proj, h0, dtype)
-    return hs, (w_h, b_h, x_proj, h0, hs)
+def _gru_fwd(w_h, b_h, x_proj, h0, keep, dtype):
+    hs = _gru_scan(w_h, b_h, x_proj, h0, keep, dtype)
+    return hs, (w_h, b_h, x_proj, h0, keep, hs)
 
 
 def _gru_bwd(dtype, residuals, d_hs):
-    w_h, b_h, x_proj, h0, hs = residuals
+    w_h, b_h, x_proj, h0, keep, hs = residuals
     steps, batch, hidden = hs.shape
-    h_prev = jnp.concatenate([h0[None], hs[:-1]], axis=0)
+    # The state each step read: the previous one, zeroed where an episode begins.
+    h_prev = keep * jnp.concatenate([h0[None], hs[:-1]], axis=0)
     # Recompute every step's gates at once from the saved states: large vectorised ops,
     # cheaper than saving them from inside the forward loop.
     h_proj = (matmul(h_prev.reshape(-1, hidden), w_h, dtype) + b_h).reshape(steps, batch, 3 * hidden)
@@ -98,19 +105,19 @@ def _gru_bwd(dtype, residuals, d_hs):
     w_r, w_z, w_n = (w.T for w in jnp.split(w_h, 3, axis=-1))
 
     def step(dh_next, inputs):
-        d_out, z_t, c_r_t, c_z_t, c_hn_t = inputs
+        d_out, keep_t, z_t, c_r_t, c_z_t, c_hn_t = inputs
         dh = dh_next + d_out
         dh_prev = (dh * z_t + matmul(dh * c_r_t, w_r, dtype) + matmul(dh * c_z_t, w_z, dtype)
                    + matmul(dh * c_hn_t, w_n, dtype))
-        return dh_prev, dh
+        return keep_t * dh_prev, dh
 
-    dh0, dh = lax.scan(step, jnp.zeros_like(h0), (d_hs, z, c_r, c_z, c_hn), reverse=True)
+    dh0, dh = lax.scan(step, jnp.zeros_like(h0), (d_hs, keep, z, c_r, c_z, c_hn), reverse=True)
     dh3 = jnp.concatenate([dh, dh, dh], axis=-1)
     g_h = dh3 * jnp.concatenate([c_r, c_z, c_hn], axis=-1)
     g_x = dh3 * jnp.concatenate([c_r, c_z, c_n], axis=-1)
     d_w_h = matmul(h_prev.reshape(-1, hidden).T, g_h.reshape(-1, 3 * hidden), dtype)
     d_b_h = g_h.reshape(-1, 3 * hidden).sum(0)
-    return d_w_h, d_b_h, g_x, dh0
+    return d_w_h, d_b_h, g_x, dh0, jnp.zeros_like(keep)
 
 
 _gru_scan.defvjp(_gru_fwd, _gru_bwd)

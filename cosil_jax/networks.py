@@ -84,11 +84,11 @@ class GRU(nn.Module):
     matmul_dtype: str = "float32"
 
     @nn.compact
-    def __call__(self, xs, carry, rows=None):
+    def __call__(self, xs, carry, rows=None, resets=None):
         x_proj = per_step(dense(3 * self.size, self.matmul_dtype, name="input"), xs, rows=rows)
         w_h = self.param("hidden_kernel", orthogonal, (self.size, 3 * self.size))
         b_h = self.param("hidden_bias", nn.initializers.zeros, (3 * self.size,))
-        hs = gru_scan(w_h, b_h, x_proj, carry, MATMUL_DTYPES[self.matmul_dtype])
+        hs = gru_scan(w_h, b_h, x_proj, carry, MATMUL_DTYPES[self.matmul_dtype], resets)
         return hs, hs[-1]
 
 
@@ -107,16 +107,18 @@ class LSTM(nn.Module):
     matmul_dtype: str = "float32"
 
     @nn.compact
-    def __call__(self, xs, carry, rows=None):
+    def __call__(self, xs, carry, rows=None, resets=None):
         x_proj = per_step(dense(4 * self.size, self.matmul_dtype, name="input"), xs, rows=rows)
         w_h = self.param("hidden_kernel", orthogonal, (self.size, 4 * self.size))
         dtype = MATMUL_DTYPES[self.matmul_dtype]
+        keep = jnp.ones(x_proj.shape[:-1] + (1,)) if resets is None else (~resets)[..., None].astype(jnp.float32)
 
-        def step(hc, xp):
-            h, c = _lstm_cell(w_h, hc[0], hc[1], xp, dtype)
+        def step(hc, inputs):
+            xp, keep_t = inputs
+            h, c = _lstm_cell(w_h, keep_t * hc[0], keep_t * hc[1], xp, dtype)  # zeroed where an episode begins
             return (h, c), h
 
-        carry, hs = lax.scan(step, carry, x_proj)
+        carry, hs = lax.scan(step, carry, (x_proj, keep))
         return hs, carry
 
 
@@ -128,7 +130,7 @@ class Memoryless(nn.Module):
     matmul_dtype: str = "float32"
 
     @nn.compact
-    def __call__(self, xs, carry, rows=None):
+    def __call__(self, xs, carry, rows=None, resets=None):
         layer = dense(self.features, self.matmul_dtype)
         return per_step(lambda x: nn.relu(layer(x)), xs, rows=rows), carry
 
@@ -151,15 +153,17 @@ class RecurrentEncoder(nn.Module):
             self.action_embed = dense(c.action_embed, c.matmul_dtype)
             self.core = (GRU if c.rnn == "gru" else LSTM)(c.rnn_size, c.matmul_dtype)
 
-    def __call__(self, prev_action, obs, carry, rows=None):
-        """rows: the valid rows of a batch (cosil_jax/packing.py), or None for all."""
+    def __call__(self, prev_action, obs, carry, rows=None, resets=None):
+        """rows: the valid rows of a batch (cosil_jax/packing.py), or None for all;
+        resets [T, B]: the steps that begin an episode, where the RNN state is zeroed
+        (sequences that cross episode boundaries, cosil_jax/on_policy.py), or None."""
         def embed(a, o):
             x = nn.relu(self.obs_embed(o.astype(jnp.float32)))
             if self.config.rnn != "none":
                 x = jnp.concatenate([nn.relu(self.action_embed(a)), x], -1)
             return x
 
-        return self.core(per_step(embed, prev_action, obs, rows=rows), carry, rows)
+        return self.core(per_step(embed, prev_action, obs, rows=rows), carry, rows, resets)
 
 
 class GaussianHead(nn.Module):
@@ -209,6 +213,19 @@ class TwinQ(nn.Module):
         return jnp.stack(qs) if self.num_values else jnp.stack(qs)[..., 0]
 
 
+class ValueHead(nn.Module):
+    """MLP [128, 128] to one state value V(h): the critic of the on-policy learners
+    (cosil_jax/on_policy.py). It takes (and ignores) an action so that it is built and
+    initialised like a Q head."""
+
+    sizes: Sequence[int]
+    matmul_dtype: str = "float32"
+
+    @nn.compact
+    def __call__(self, h, action=None):
+        return MLP(tuple(self.sizes) + (1,), matmul_dtype=self.matmul_dtype)(h)[..., 0]
+
+
 class Networks(NamedTuple):
     """The modules of a recurrent actor-critic and the sizes they were built for.
 
@@ -256,15 +273,15 @@ class Networks(NamedTuple):
     # Every method below takes `rows`: a batch's valid rows (cosil_jax/packing.py), on
     # which alone the per-step layers then run (zeros elsewhere); None runs all rows.
 
-    def actor(self, params, prev_action, obs, carry, rows=None):
+    def actor(self, params, prev_action, obs, carry, rows=None, resets=None):
         """Policy parameters over a sequence ((mean, log_std), or logits when discrete),
-        and the final RNN carry."""
-        hs, carry = self.actor_hidden(params, prev_action, obs, carry, rows)
+        and the final RNN carry. resets: see RecurrentEncoder."""
+        hs, carry = self.actor_hidden(params, prev_action, obs, carry, rows, resets)
         return self.policy(params, hs, rows), carry
 
-    def actor_hidden(self, params, prev_action, obs, carry, rows=None):
+    def actor_hidden(self, params, prev_action, obs, carry, rows=None, resets=None):
         """The actor's RNN states h_t over a sequence, and the final carry."""
-        return self.actor_encoder.apply(params["encoder"], prev_action, obs, carry, rows)
+        return self.actor_encoder.apply(params["encoder"], prev_action, obs, carry, rows, resets)
 
     def policy(self, params, hs, rows=None):
         if rows is None:
@@ -279,6 +296,12 @@ class Networks(NamedTuple):
         batch_shape = obs.shape[1:-1]
         hs, _ = self.critic_encoder.apply(params["encoder"], prev_action, obs, self.initial_carry(batch_shape), rows)
         return hs
+
+    def value(self, params, prev_action, obs, carry, resets=None):
+        """On-policy critics only (make_networks' state_value): V(h_t) over a sequence
+        [T, B] from the critic's own RNN carry, and its final carry."""
+        hs, carry = self.critic_encoder.apply(params["encoder"], prev_action, obs, carry, None, resets)
+        return self.q_head.apply(params["head"], hs), carry
 
     def q(self, params, hs, action, rows=None):
         """Twin Q(h, a) [2, ...]; for discrete actions `action` is one-hot."""
@@ -299,10 +322,12 @@ class Networks(NamedTuple):
 
 
 def make_networks(config: NetworkConfig, obs_size: int, action_size: int, discrete: bool = False,
-                  il_head: bool = False) -> Networks:
+                  il_head: bool = False, state_value: bool = False) -> Networks:
+    """state_value: the critic is V(h) (ValueHead) instead of the twin Q heads."""
     head = CategoricalHead if discrete else GaussianHead
     policy_head = head(config.head_sizes, action_size, config.matmul_dtype)
-    q_head = TwinQ(config.head_sizes, config.matmul_dtype, num_values=action_size if discrete else None)
+    q_head = (ValueHead(config.head_sizes, config.matmul_dtype) if state_value
+              else TwinQ(config.head_sizes, config.matmul_dtype, num_values=action_size if discrete else None))
     return Networks(
         actor_encoder=RecurrentEncoder(config),
         policy_head=policy_head,
@@ -315,6 +340,6 @@ def make_networks(config: NetworkConfig, obs_size: int, action_size: int, discre
     )
 
 
-def networks_for_env(config: NetworkConfig, env, il_head: bool = False) -> Networks:
+def networks_for_env(config: NetworkConfig, env, il_head: bool = False, state_value: bool = False) -> Networks:
     """The networks for an environment's observation and action spaces."""
-    return make_networks(config, env.observation_size, env.action_size, env.discrete, il_head)
+    return make_networks(config, env.observation_size, env.action_size, env.discrete, il_head, state_value)

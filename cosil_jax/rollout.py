@@ -52,7 +52,7 @@ def policy_step(networks: Networks, actor_params, actor: ActorState, obs, choose
     return action, ActorState(carry, encode_action(networks, action))
 
 
-def _where_done(done, new, old):
+def where_done(done, new, old):
     """Per-env select over pytrees whose leaves lead with the env axis."""
     def pick(n, o):
         return jnp.where(done.reshape(done.shape + (1,) * (n.ndim - 1)), n, o)
@@ -135,7 +135,7 @@ def collect_step(env, networks: Networks, actor_params, c: Collector, key, rando
     buf, slot = buffer_lib.finish_episodes(buf, c.slot, c.t + 1, done)
     return Collector(
         env_state=reset_where(env, done, nxt, key_reset),
-        actor=_where_done(done, initial_actor_state(networks, num_envs), actor),
+        actor=where_done(done, initial_actor_state(networks, num_envs), actor),
         slot=slot,
         t=jnp.where(done, 0, c.t + 1),
         buffer=buf,

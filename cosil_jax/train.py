@@ -8,6 +8,10 @@
              deterministic evaluation, period metrics
         -> TrainOutput(params, metrics)
 
+That is the off-policy loop shape. An on-policy algorithm (its record's on_policy) has
+no buffer and no warm-up, and its iteration is a rollout and the epochs over it
+(cosil_jax/on_policy.py); everything around the iteration is shared.
+
 `jax.vmap(train)(keys)` is a seed sweep in one compile, and
 `jax.vmap(train)(keys, None, hyper)` with hyper = {"Dbar": [...], ...} (one value per run;
 cosil_jax/hyper.py names the settings allowed) a hyper-parameter grid in one compile. A `reporter` (host side, see
@@ -31,7 +35,7 @@ import jax.numpy as jnp
 from jax import lax
 
 from cosil_jax import buffer as buffer_lib
-from cosil_jax import rollout
+from cosil_jax import on_policy, rollout
 from cosil_jax.algorithms import get_algorithm
 from cosil_jax.config import Config, ConfigError
 from cosil_jax.envs import env_from_config
@@ -71,6 +75,10 @@ class RunShape(NamedTuple):
 
 def run_shape(cfg: Config, max_episode_steps: int) -> RunShape:
     t = cfg.train
+    if get_algorithm(cfg.algo.name).on_policy:  # no buffer to fill
+        return RunShape(warmup_steps=0, iterations_per_eval=t.eval_every // cfg.env_steps_per_iteration(),
+                        num_evals=t.total_env_steps // t.eval_every,
+                        updates_per_iteration=cfg.algo.ppo_epochs * cfg.algo.num_minibatches, capacity=0)
     warmup_steps = math.ceil(t.random_init_episodes / t.num_envs) * max_episode_steps
     # No more episodes can finish than env steps are taken; a larger ring would be unused.
     most_episodes = t.num_envs * warmup_steps + t.total_env_steps + t.num_envs
@@ -88,21 +96,29 @@ def final_params(learner: LearnerState) -> dict:
 
 
 def networks_for(cfg: Config, env) -> Networks:
-    """The networks of cfg's algorithm (ADVISOR's adds the pi_IL head) for env."""
-    return networks_for_env(cfg.network, env, il_head=get_algorithm(cfg.algo.name).il_head)
+    """The networks of cfg's algorithm (ADVISOR's adds the pi_IL head, on-policy ones
+    have a V(h) critic) for env."""
+    algorithm = get_algorithm(cfg.algo.name)
+    return networks_for_env(cfg.network, env, il_head=algorithm.il_head, state_value=algorithm.on_policy)
 
 
 def _parts(cfg: Config):
     """(env, networks, learner, run shape) of cfg."""
     env = env_from_config(cfg.env)
     networks = networks_for(cfg, env)
-    return env, networks, make_learner(networks, cfg, env.max_episode_steps), run_shape(cfg, env.max_episode_steps)
+    learner = (on_policy.make_learner(networks, cfg) if get_algorithm(cfg.algo.name).on_policy
+               else make_learner(networks, cfg, env.max_episode_steps))
+    return env, networks, learner, run_shape(cfg, env.max_episode_steps)
 
 
 def _initial_state(cfg: Config, parts, k_init: jax.Array, k_env: jax.Array, hyper=None) -> TrainState:
     """Fresh learner and collector (empty buffer, envs reset), before the warm-up."""
     env, networks, learner, shape = parts
-    return TrainState(learner.init(k_init, hyper), rollout.init_collector(env, networks, k_env, cfg.train.num_envs, shape.capacity))
+    if get_algorithm(cfg.algo.name).on_policy:
+        collector = on_policy.init_collector(env, networks, k_env, cfg.train.num_envs)
+    else:
+        collector = rollout.init_collector(env, networks, k_env, cfg.train.num_envs, shape.capacity)
+    return TrainState(learner.init(k_init, hyper), collector)
 
 
 def make_train(cfg: Config, reporter: Optional[Reporter] = None, start_eval: int = 0) -> Callable[..., TrainOutput]:
@@ -147,11 +163,18 @@ def make_train(cfg: Config, reporter: Optional[Reporter] = None, start_eval: int
         learner_state, metrics = lax.scan(one, learner_state, jax.random.split(key, shape.updates_per_iteration))
         return learner_state, jax.tree.map(jnp.mean, metrics)
 
+    def off_policy_advance(hyper, learner_state, collector, key):
+        k_collect, k_update = jax.random.split(key)
+        collector = collect(hyper, learner_state.actor, collector, k_collect, tc.steps_per_iteration, False)
+        learner_state, metrics = update(hyper, learner_state, collector, k_update)
+        return learner_state, collector, metrics
+
+    advance = (on_policy.make_advance(env, networks, cfg, learner) if algorithm.on_policy
+               else off_policy_advance)
+
     def iteration(run_id, hyper, state: TrainState, inputs):
         index, key = inputs
-        k_collect, k_update = jax.random.split(key)
-        collector = collect(hyper, state.learner.actor, state.collector, k_collect, tc.steps_per_iteration, False)
-        learner_state, metrics = update(hyper, state.learner, collector, k_update)
+        learner_state, collector, metrics = advance(hyper, state.learner, state.collector, key)
         if reporter is not None:
             lax.cond(
                 (index + 1) % reporter.progress_every == 0,
@@ -183,6 +206,8 @@ def make_train(cfg: Config, reporter: Optional[Reporter] = None, start_eval: int
     def init(key: jax.Array, hyper) -> TrainState:
         k_init, k_env, k_warm, _ = jax.random.split(key, 4)
         state = _initial_state(cfg, (env, networks, learner, shape), k_init, k_env, hyper)
+        if shape.warmup_steps == 0:  # on-policy
+            return state
         collector = collect(hyper, state.learner.actor, state.collector, k_warm, shape.warmup_steps, True)
         return state._replace(collector=collector)
 
@@ -199,7 +224,8 @@ def make_train(cfg: Config, reporter: Optional[Reporter] = None, start_eval: int
             state = init(key, hyper)
         elif rollout.is_host_env(env):
             restart_key = jax.random.fold_in(key, start_eval)
-            state = state._replace(collector=rollout.restart_envs(env, networks, state.collector, restart_key))
+            restart = on_policy.restart_envs if algorithm.on_policy else rollout.restart_envs
+            state = state._replace(collector=restart(env, networks, state.collector, restart_key))
         state, metrics = lax.scan(
             lambda s, x: eval_period(run_id, hyper, s, x), state,
             (jnp.arange(start_eval, shape.num_evals), jax.random.split(k_train, shape.num_evals)[start_eval:]),

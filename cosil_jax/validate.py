@@ -81,6 +81,14 @@ def validate(cfg: Config) -> None:
     _require(algorithm.discrete or not spec.discrete,
              f"algo.name: {a.name} is defined for continuous actions only, and {cfg.env.name} is discrete; "
              f"valid for it: {', '.join(sorted(n for n, al in ALGORITHMS.items() if al.discrete))}")
+    _require(algorithm.continuous is True or spec.discrete,
+             f"algo.name: {a.name} cannot train {cfg.env.name}, whose actions are continuous: {algorithm.continuous}; "
+             f"valid for it: {', '.join(sorted(n for n, al in ALGORITHMS.items() if al.continuous is True))}")
+    _require(0.0 <= a.gae_lambda <= 1.0, f"algo.gae_lambda must be in [0, 1], got {a.gae_lambda}")
+    for key in ("clip_eps", "max_grad_norm", "ppo_epochs", "num_minibatches"):
+        _require(getattr(a, key) > 0, f"algo.{key} must be positive, got {getattr(a, key)}")
+    for key in ("value_coef", "entropy_coef"):
+        _require(getattr(a, key) >= 0, f"algo.{key} must be >= 0, got {getattr(a, key)}")
     t = cfg.train
     for key in ("total_env_steps", "num_envs", "steps_per_iteration", "batch_size", "eval_every",
                 "num_eval_episodes", "length_buckets", "pack_buckets", "buffer_size"):
@@ -90,15 +98,22 @@ def validate(cfg: Config) -> None:
     _require(t.sample == "episodes" or cfg.network.rnn == "none",
              f"train.sample: transitions carry no history, so they need network.rnn: none "
              f"(got {cfg.network.rnn!r}); a recurrent network samples episodes")
-    _require(t.random_init_episodes >= 1, "train.random_init_episodes must be >= 1 (updates need stored episodes)")
-    _require(t.updates_per_step > 0, f"train.updates_per_step must be positive, got {t.updates_per_step}")
     per_iter = cfg.env_steps_per_iteration()
-    updates = t.updates_per_step * per_iter
-    _require(
-        math.isclose(updates, round(updates)) and round(updates) >= 1,
-        f"train.updates_per_step * num_envs * steps_per_iteration must be a whole number >= 1, "
-        f"got {t.updates_per_step} * {t.num_envs} * {t.steps_per_iteration} = {updates:g}",
-    )
+    if algorithm.on_policy:
+        # No buffer, no warm-up and no updates_per_step: each rollout of steps_per_iteration
+        # steps per env gets ppo_epochs x num_minibatches updates.
+        _require(t.num_envs % a.num_minibatches == 0,
+                 f"algo.num_minibatches ({a.num_minibatches}) must divide train.num_envs ({t.num_envs}): "
+                 "each minibatch holds whole env sequences")
+    else:
+        _require(t.random_init_episodes >= 1, "train.random_init_episodes must be >= 1 (updates need stored episodes)")
+        _require(t.updates_per_step > 0, f"train.updates_per_step must be positive, got {t.updates_per_step}")
+        updates = t.updates_per_step * per_iter
+        _require(
+            math.isclose(updates, round(updates)) and round(updates) >= 1,
+            f"train.updates_per_step * num_envs * steps_per_iteration must be a whole number >= 1, "
+            f"got {t.updates_per_step} * {t.num_envs} * {t.steps_per_iteration} = {updates:g}",
+        )
     _require(
         t.eval_every % per_iter == 0,
         f"train.eval_every ({t.eval_every}) must be a multiple of num_envs * steps_per_iteration ({per_iter})",
@@ -113,7 +128,7 @@ def validate(cfg: Config) -> None:
     )
     capacity, least = capacity_for(t.buffer_size, spec.max_episode_steps), min_capacity(t.num_envs)
     _require(
-        capacity >= least,
+        algorithm.on_policy or capacity >= least,
         f"train.buffer_size ({t.buffer_size}) holds {capacity} episodes of {spec.max_episode_steps} steps; "
         f"it must hold at least 2 x num_envs ({least})",
     )

@@ -36,7 +36,7 @@ def test_overrides_and_their_parsing():
     ({"algo.gamma": 1.5}, r"algo\.gamma must be in \[0, 1\]"),
     ({"network.rnn": "transformer"}, r"network\.rnn must be 'gru', 'lstm' or 'none'"),
     ({"network.matmul_dtype": "float16"}, r"network\.matmul_dtype must be one of float32, bfloat16"),
-    ({"algo.name": "ppo2"}, r"unknown algorithm 'ppo2'; valid: advisor, bc, bc2sac, bc_sac, cosil, dagger, sac, td3"),
+    ({"algo.name": "ppo2"}, r"unknown algorithm 'ppo2'; valid: adv_on, advisor, bc, bc2sac, bc_sac, cosil, dagger, ppo, sac, td3"),
     ({"env.name": "cartpole"}, r"unknown environment 'cartpole'; registered: block_picking, bumps_1d, bumps_2d, car_flag"),
     ({"train.updates_per_step": 0.3}, r"whole number"),
     ({"train.eval_every": 1001, "train.num_envs": 2}, r"eval_every \(1001\) must be a multiple"),
@@ -45,7 +45,7 @@ def test_overrides_and_their_parsing():
     ({"train.buffer_size": 960, "train.num_envs": 4, "train.eval_every": 4000}, r"holds 6 episodes.*at least 2 x num_envs \(8\)"),
     ({"algo.p_bc": 1.5}, r"algo\.p_bc must be in \[0, 1\]"),
     ({"algo.policy_delay": 0}, r"algo\.policy_delay must be >= 1"),
-    ({"algo.name": "td3", "env.name": "bumps_1d"}, r"td3 is defined for continuous actions only.*valid for it: advisor, bc"),
+    ({"algo.name": "td3", "env.name": "bumps_1d"}, r"td3 is defined for continuous actions only.*valid for it: adv_on, advisor, bc"),
     ({"env.kwargs": {"reward_requires_zones": True}}, r"car_flag has no option 'reward_requires_zones'; valid: reward_requires_zone"),
     ({"algo.divergence": "tanh"}, r"algo\.divergence must be one of pre_tanh, squashed, got 'tanh'"),
 ])
