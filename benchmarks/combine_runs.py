@@ -1,6 +1,7 @@
 """One comparison table and figure over run directories from different commands (the
 on-policy learners' own runs beside an off-policy comparison's): compare.md/.csv and
-curves.png in OUT, a row and a curve per run, named after its directory.
+curves.png in OUT, a row and a curve per run, named after its directory; the env-steps
+axis is logarithmic where the budgets differ by more than 4x.
 
     python benchmarks/combine_runs.py OUT RUN_DIR [RUN_DIR ...]
 """
@@ -19,7 +20,8 @@ def main(out: str, run_dirs: list[str]) -> None:
     env_name = cj.load_config(Path(run_dirs[0]) / "config.yaml").env.name
     metric = compare.metric_for(env_name)
     table_md, _ = compare.write_table(records, out_dir, metric)
-    compare.plot_curves(records, out_dir / "curves.png", metric, title=env_name)
+    budgets = [int(r.env_steps[-1]) for r in records]
+    compare.plot_curves(records, out_dir / "curves.png", metric, title=env_name, log_x=max(budgets) > 4 * min(budgets))
     print(table_md.read_text())
 
 

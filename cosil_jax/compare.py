@@ -111,8 +111,10 @@ def write_table(records: Sequence[RunRecord], out_dir: Path, metric: str, label:
     return md_path, csv_path
 
 
-def plot_curves(records: Sequence[RunRecord], path: Path, metric: str, title: str = "") -> Path:
-    """Mean evaluation curve per algorithm with a +-1 std band over seeds, as a PNG."""
+def plot_curves(records: Sequence[RunRecord], path: Path, metric: str, title: str = "", log_x: bool = False) -> Path:
+    """Mean evaluation curve per algorithm with a +-1 std band over seeds, as a PNG.
+    log_x: a logarithmic env-steps axis, for runs whose budgets differ by orders of
+    magnitude (on-policy beside off-policy)."""
     import matplotlib
 
     matplotlib.use("Agg")  # files only, no display needed
@@ -125,6 +127,8 @@ def plot_curves(records: Sequence[RunRecord], path: Path, metric: str, title: st
         (line,) = ax.plot(r.env_steps, mean, label=r.name, linewidth=1.8)
         ax.fill_between(r.env_steps, mean - std, mean + std, color=line.get_color(), alpha=0.2, linewidth=0)
     ax.set_xlabel("env steps")
+    if log_x:
+        ax.set_xscale("log")
     ax.set_ylabel(f"evaluation {metric}")
     if metric == "success":
         ax.set_ylim(-0.02, 1.02)

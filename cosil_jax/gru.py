@@ -60,7 +60,10 @@ def gru_scan(w_h, b_h, x_proj, h0, dtype=jnp.float32, resets=None):
     resets [T, B] (bool), where given, marks the steps that begin a new episode: the
     state entering them is zeroed, so no history (and no gradient) crosses the boundary.
     On-policy rollouts need it (cosil_jax/on_policy.py); replayed whole episodes do not."""
-    keep = jnp.ones(x_proj.shape[:-1] + (1,), x_proj.dtype) if resets is None else (~resets)[..., None].astype(x_proj.dtype)
+    if resets is None:
+        keep = jnp.ones(x_proj.shape[:-1] + (1,), x_proj.dtype)
+    else:
+        keep = (~resets)[..., None].astype(x_proj.dtype)
     return _gru_scan(w_h, b_h, x_proj, h0, keep, dtype)
 
 

@@ -201,9 +201,9 @@ def test_ppo_runs_vmapped_and_one_by_one_alike_and_resumes_where_it_stopped(tmp_
     # Seed 1 alone, in its own compile, is the vmapped run's seed 1 to float tolerance.
     assert cli.main([*common, "--seeds", "1", "--set=seed=1", "--out", str(single)]) == 0
     _assert_rows_close(whole / "seed_1" / "metrics.csv", single / "seed_1" / "metrics.csv")
-    # Interrupted in its second evaluation and resumed: the same rows. To float tolerance,
-    # not bit for bit as the off-policy loop (tests/test_resume.py): the resumed program
-    # differs in the last digits of the minibatch means (policy_loss by 3e-5 relative).
+    # Interrupted in its second evaluation and resumed: the same rows, to float tolerance.
+    # Through the pure API one seed resumes bit for bit (as the off-policy loop); this
+    # 2-seed vmapped resume differed in the last digits of policy_loss (3e-5 relative).
     ctrl_c_at_second_evaluation(monkeypatch)
     assert cli.main([*common, "--seeds", "2", "--out", str(cut)]) == 130
     monkeypatch.undo()
