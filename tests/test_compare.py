@@ -37,7 +37,7 @@ def test_table_reports_the_final_evaluation_of_each_algorithm(comparison):
         # 320 training steps after a warm-up of 2 envs x one 160-step episode.
         assert int(row["env_steps"]) == 640
         wall = json.loads((comparison / algo / "summary.json").read_text())["wall_seconds"]
-        assert float(row["env_steps_per_second"]) == pytest.approx(2 * 640 / wall, rel=1e-3)
+        assert float(row["env_steps_per_second"]) == pytest.approx(2 * 640 / wall, abs=0.051)  # rounded to 0.1
     md = (comparison / "comparison.md").read_text()
     assert all(f"| {algo} | 2 | 640 |" in md for algo in table)
     png = (comparison / "curves.png").read_bytes()
