@@ -123,7 +123,7 @@ def main():
     for n in (1, 64, 256):
         print(f"  {n:4d} envs: {env_throughput('car_flag', n, 160):12,.0f} env steps/s")
     for name in ("bumps_1d", "bumps_2d"):
-        print(f"\nMJX {name}, 10 steps of vmapped env.step (random actions; 200 MJX substeps per step):")
+        print(f"\nMJX {name}, 10 steps of vmapped env.step (random actions; 30 MJX substeps per step):")
         for n in (1, 64):
             print(f"  {n:4d} envs: {env_throughput(name, n, 10):12,.0f} env steps/s")
 

@@ -6,7 +6,7 @@ The table (SPEC 5): a soft finger that moves onto a bump is deflected against th
 free cells; a move blocked by the wall, or Stay, leaves it as it was. In Bumps-2D the
 bigger bump deflects past 0.2 rad (classes 0/4), the smaller one less (classes 1/3).
 
-Every env step runs 200 MJX substeps, so the tests batch their scenarios: each env's
+Every env step runs 30 MJX substeps, so the tests batch their scenarios: each env's
 vmapped step is compiled once for a fixed batch of N scenarios.
 """
 import jax

@@ -15,11 +15,14 @@
        bodies moved by the environment (envs_mjx/_bumps.py), and the hinge's spring torque (soft or hard) is applied per
        substep as a generalised force, so one model serves both stiffnesses.
      - frictionless contacts (condim 1): the tip slides over a bump instead of sticking.
-     - armature 1e-4 on the hinge keeps the hard spring (5 N m/rad) stable at dt 0.002.
+     - armature 1e-4 on the hinge; the hard spring (5 N m/rad, omega 211 rad/s) stays stable
+       at dt 0.005 because its torque is integrated implicitly (envs_mjx/_bumps.py).
+     - only the tip sphere collides (the rod is visual), and one solver iteration suffices
+       for the single contact.
      - the hinge axis is -y, so a tip trailing to the left (arriving from the left)
        reads as a negative angle. -->
 <mujoco model="bumps_1d">
-  <option timestep="0.002" gravity="0 0 0" iterations="4" ls_iterations="8"/>
+  <option timestep="0.005" gravity="0 0 0" iterations="1" ls_iterations="1"/>
   <!-- bumps collide with the finger only (contype 0), not with each other -->
   <default><geom condim="1" contype="0" conaffinity="1"/></default>
   <worldbody>
@@ -28,7 +31,8 @@
       <geom type="sphere" size="0.005" mass="0.1" contype="0" conaffinity="0"/>
       <body name="finger">
         <joint name="hinge" type="hinge" axis="0 -1 0" armature="1e-4" damping="0"/>
-        <geom name="finger" type="capsule" fromto="0 0 0 0 0 -0.06" size="0.004" mass="0.01" contype="1"/>
+        <geom name="finger" type="capsule" fromto="0 0 0 0 0 -0.06" size="0.004" mass="0.01" contype="0" conaffinity="0"/>
+        <geom name="tip" type="sphere" pos="0 0 -0.06" size="0.004" mass="0" contype="1"/>
       </body>
     </body>
     <body name="bump1" mocap="true" pos="0.2 0 0.0189"><geom type="box" size="0.018 0.02 0.0189"/></body>

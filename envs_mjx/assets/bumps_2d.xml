@@ -14,11 +14,12 @@
        centred on the cell.
      - as in Bumps-1D the base rides on prescribed slide joints, the bumps are mocap
        bodies, and the hinges' spring torques are applied per substep
-       (envs_mjx/_bumps.py); the finger is always soft in Bumps-2D. Frictionless contacts, no gravity.
+       (envs_mjx/_bumps.py); the finger is always soft in Bumps-2D. Frictionless contacts, no gravity;
+       only the tip sphere collides, as in Bumps-1D.
      - hinge axes -y (tilt along x) and +x (tilt along y): a tip trailing behind a move in
        the positive direction reads as a negative angle on either axis. -->
 <mujoco model="bumps_2d">
-  <option timestep="0.002" gravity="0 0 0" iterations="4" ls_iterations="8"/>
+  <option timestep="0.005" gravity="0 0 0" iterations="1" ls_iterations="1"/>
   <!-- bumps collide with the finger only (contype 0), not with each other -->
   <default><geom condim="1" contype="0" conaffinity="1"/></default>
   <worldbody>
@@ -31,7 +32,8 @@
         <geom type="sphere" size="0.001" mass="0.001" contype="0" conaffinity="0"/>
         <body name="finger">
           <joint name="tilt_y" type="hinge" axis="1 0 0" armature="1e-4" damping="0"/>
-          <geom name="finger" type="capsule" fromto="0 0 0 0 0 -0.06" size="0.004" mass="0.01" contype="1"/>
+          <geom name="finger" type="capsule" fromto="0 0 0 0 0 -0.06" size="0.004" mass="0.01" contype="0" conaffinity="0"/>
+        <geom name="tip" type="sphere" pos="0 0 -0.06" size="0.004" mass="0" contype="1"/>
         </body>
       </body>
     </body>
