@@ -3,12 +3,14 @@
     python benchmarks/throughput.py            # everything (the 10k-step run takes a while)
     python benchmarks/throughput.py --quick    # env and update timings only
     python benchmarks/throughput.py --envs minigrid_memory,minigrid_crossing   # those envs only
+    python benchmarks/throughput.py --sweep    # the update of 1, 2, 4, 8 vmapped seeds
 
 Reference points (SPEC 7, the authors' PyTorch trainer on this kind of 2-core CPU):
 one COSIL update at B=32, T=161 takes 178 ms on two threads; about 10 GFLOP per update
 at ~190 GFLOP/s puts the arithmetic floor near 55 ms.
 """
 import argparse
+import os
 import time
 
 import jax
@@ -74,8 +76,10 @@ def timed_interleaved(fns: dict, repeats: int) -> dict:
     return {name: (min(t), sorted(t)[len(t) // 2]) for name, t in times.items()}
 
 
-def make_update(length: int, buckets: int, matmul_dtype: str = "float32", batch_size: int = 32):
-    """A zero-argument jitted COSIL update on a batch whose episodes all have `length` steps."""
+def make_update(length: int, buckets: int, matmul_dtype: str = "float32", batch_size: int = 32, seeds: int = 0):
+    """A zero-argument jitted COSIL update on a batch whose episodes all have `length` steps;
+    with `seeds` > 0, the update of that many seeds vmapped, as a sweep runs it (each seed
+    its own parameters and batch)."""
     cfg = cj.load_config("configs/car_flag/cosil.yaml", {
         "train.length_buckets": buckets, "network.matmul_dtype": matmul_dtype})
     networks = make_networks(cfg.network, 3, 1)
@@ -88,9 +92,15 @@ def make_update(length: int, buckets: int, matmul_dtype: str = "float32", batch_
         terminal=jnp.zeros((batch_size, rows)), expert_action=jnp.ones((batch_size, rows, 1)),
         length=jnp.full((batch_size,), length, jnp.int32),
     )
-    update = jax.jit(learner.update)
-    state = learner.init(key)
-    return lambda: update(state, batch, key, jnp.float32(0.5))
+    if not seeds:
+        update = jax.jit(learner.update)
+        state = learner.init(key)
+        return lambda: update(state, batch, key, jnp.float32(0.5))
+    keys = jax.random.split(key, seeds)
+    states = jax.vmap(learner.init)(keys)
+    batches = jax.tree.map(lambda x: jnp.stack([jnp.roll(x, i, axis=0) for i in range(seeds)]), batch)
+    update = jax.jit(jax.vmap(learner.update, in_axes=(0, 0, 0, None)))
+    return lambda: update(states, batches, keys, jnp.float32(0.5))
 
 
 def fixed_run(env_steps: int):
@@ -111,8 +121,20 @@ def main():
     parser.add_argument("--quick", action="store_true", help="skip the fixed 10k-step run")
     parser.add_argument("--run-steps", type=int, default=10_000)
     parser.add_argument("--envs", help="comma-separated env names: time only these, at 1, 64 and 256 envs")
+    parser.add_argument("--sweep", action="store_true",
+                        help="only the update of S = 1, 2, 4, 8 vmapped seeds, alternated")
     args = parser.parse_args()
-    print(f"jax {jax.__version__} on {jax.devices()[0].platform}")
+    print(f"jax {jax.__version__} on {jax.devices()[0].platform}, {os.cpu_count()} CPUs, "
+          f"{len(os.sched_getaffinity(0))} usable")
+    if args.sweep:
+        print("\nOne jitted COSIL update of S vmapped seeds, B=32, T=161, GRU(128), float32 "
+              "(min / median of 10 alternated calls):")
+        sweep = timed_interleaved({s: make_update(160, 1, seeds=s) for s in (1, 2, 4, 8)}, 10)
+        one = sweep[1][1]
+        for s, (best, median) in sweep.items():
+            print(f"  S={s}: {best * 1e3:7.1f} / {median * 1e3:7.1f} ms = {median / s * 1e3:6.1f} ms per seed-update, "
+                  f"{median / one:.2f}x one seed")
+        return
     if args.envs:
         for name in args.envs.split(","):
             print(f"\n{name}, 100 steps of vmapped env.step with resets (random actions):")
