@@ -21,18 +21,16 @@ src, name, out = sys.argv[1:4]
 if src != "-":
     sys.meta_path = [f for f in sys.meta_path if "editable" not in repr(f).lower()]
     sys.path.insert(0, src)
-import jax, jax.numpy as jnp, numpy as np
+import jax, numpy as np
 import cosil_jax as cj
+from cosil_jax.rollout import reset_where
 env, n, steps = cj.make_env(name), 256, 100
 
 def run(key):
     def step(s, k):
         k_act, k_reset = jax.random.split(k)
         s = jax.vmap(env.step)(s, jax.random.randint(k_act, (n,), 0, env.action_size))
-        fresh = jax.vmap(env.reset)(jax.random.split(k_reset, n))
-        seen = (s.obs, s.reward, s.done)
-        return jax.tree.map(lambda a, b: jnp.where(s.done.reshape((-1,) + (1,) * (a.ndim - 1)) > 0, a, b),
-                            fresh, s), seen
+        return reset_where(env, s.done > 0, s, k_reset), (s.obs, s.reward, s.done)
     first = jax.vmap(env.reset)(jax.random.split(key, n))
     return jax.lax.scan(step, first, jax.random.split(key, steps))[1]
 

@@ -12,11 +12,11 @@
        beyond the reference thresholds (-0.11 left, 0.15 right) with margin.
      - the base rides on slide joints whose positions the environment prescribes each
        substep (MJX does not carry a mocap body's children along), the bumps are mocap
-       bodies moved by the environment (envs_mjx/_bumps.py), and the hinge's spring torque (soft or hard) is applied per
-       substep as a generalised force, so one model serves both stiffnesses.
+       bodies moved by the environment (envs_mjx/_bumps.py), and the hinge's stiffness and damping (soft or hard)
+       are set in the model per move, so one model serves both stiffnesses (damping="0" here is overridden).
      - frictionless contacts (condim 1): the tip slides over a bump instead of sticking.
      - armature 1e-4 on the hinge; the hard spring (5 N m/rad, omega 211 rad/s) stays stable
-       at dt 0.005 because its torque is integrated implicitly (envs_mjx/_bumps.py).
+       at dt 0.005 because it is integrated linearly implicitly (envs_mjx/_bumps.py).
      - only the tip sphere collides (the rod is visual), and one solver iteration suffices
        for the single contact.
      - the hinge axis is -y, so a tip trailing to the left (arriving from the left)

@@ -13,7 +13,7 @@
        Both are wider than their tip offset, so a tip rests on top when the base is
        centred on the cell.
      - as in Bumps-1D the base rides on prescribed slide joints, the bumps are mocap
-       bodies, and the hinges' spring torques are applied per substep
+       bodies, and the hinges' stiffness and damping are set in the model per move
        (envs_mjx/_bumps.py); the finger is always soft in Bumps-2D. Frictionless contacts, no gravity;
        only the tip sphere collides, as in Bumps-1D.
      - hinge axes -y (tilt along x) and +x (tilt along y): a tip trailing behind a move in
@@ -33,7 +33,7 @@
         <body name="finger">
           <joint name="tilt_y" type="hinge" axis="1 0 0" armature="1e-4" damping="0"/>
           <geom name="finger" type="capsule" fromto="0 0 0 0 0 -0.06" size="0.004" mass="0.01" contype="0" conaffinity="0"/>
-        <geom name="tip" type="sphere" pos="0 0 -0.06" size="0.004" mass="0" contype="1"/>
+          <geom name="tip" type="sphere" pos="0 0 -0.06" size="0.004" mass="0" contype="1"/>
         </body>
       </body>
     </body>
