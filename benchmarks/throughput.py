@@ -76,12 +76,13 @@ def timed_interleaved(fns: dict, repeats: int) -> dict:
     return {name: (min(t), sorted(t)[len(t) // 2]) for name, t in times.items()}
 
 
-def make_update(length: int, buckets: int, matmul_dtype: str = "float32", batch_size: int = 32, seeds: int = 0):
+def make_update(length: int, buckets: int, matmul_dtype: str = "float32", batch_size: int = 32, seeds: int = 0,
+                rnn: str = "gru"):
     """A zero-argument jitted COSIL update on a batch whose episodes all have `length` steps;
     with `seeds` > 0, the update of that many seeds vmapped, as a sweep runs it (each seed
     its own parameters and batch)."""
     cfg = cj.load_config("configs/car_flag/cosil.yaml", {
-        "train.length_buckets": buckets, "network.matmul_dtype": matmul_dtype})
+        "train.length_buckets": buckets, "network.matmul_dtype": matmul_dtype, "network.rnn": rnn})
     networks = make_networks(cfg.network, 3, 1)
     learner = make_learner(networks, cfg, 160)
     key = jax.random.PRNGKey(0)

@@ -11,13 +11,13 @@ from typing import Any, NamedTuple, Optional, Sequence
 import flax.linen as nn
 import jax
 import jax.numpy as jnp
-from jax import lax
 
 from cosil_jax.config import NetworkConfig
 from cosil_jax.encoders import OBS_ENCODERS
 from cosil_jax.gru import gru_scan
+from cosil_jax.lstm import lstm_scan
 from cosil_jax.packing import per_step
-from cosil_jax.precision import MATMUL_DTYPES, dot_general_for, matmul
+from cosil_jax.precision import MATMUL_DTYPES, dot_general_for
 
 LOG_STD_MIN, LOG_STD_MAX = -20.0, 2.0
 
@@ -92,16 +92,9 @@ class GRU(nn.Module):
         return hs, hs[-1]
 
 
-def _lstm_cell(w_h, h, c, x_proj, dtype):
-    gates = x_proj + matmul(h, w_h, dtype)
-    i, f, g, o = jnp.split(gates, 4, axis=-1)
-    c = nn.sigmoid(f) * c + nn.sigmoid(i) * jnp.tanh(g)
-    h = nn.sigmoid(o) * jnp.tanh(c)
-    return h, c
-
-
 class LSTM(nn.Module):
-    """LSTM with the same split: one input matmul for the sequence, a scanned recurrence."""
+    """LSTM with the same split: one input matmul for the sequence, a scanned recurrence
+    (cosil_jax/lstm.py, with its hand-written backward pass)."""
 
     size: int
     matmul_dtype: str = "float32"
@@ -110,16 +103,8 @@ class LSTM(nn.Module):
     def __call__(self, xs, carry, rows=None, resets=None):
         x_proj = per_step(dense(4 * self.size, self.matmul_dtype, name="input"), xs, rows=rows)
         w_h = self.param("hidden_kernel", orthogonal, (self.size, 4 * self.size))
-        dtype = MATMUL_DTYPES[self.matmul_dtype]
-        keep = jnp.ones(x_proj.shape[:-1] + (1,)) if resets is None else (~resets)[..., None].astype(jnp.float32)
-
-        def step(hc, inputs):
-            xp, keep_t = inputs
-            h, c = _lstm_cell(w_h, keep_t * hc[0], keep_t * hc[1], xp, dtype)  # zeroed where an episode begins
-            return (h, c), h
-
-        carry, hs = lax.scan(step, carry, (x_proj, keep))
-        return hs, carry
+        hs, cs = lstm_scan(w_h, x_proj, *carry, MATMUL_DTYPES[self.matmul_dtype], resets)
+        return hs, (hs[-1], cs[-1])
 
 
 class Memoryless(nn.Module):
