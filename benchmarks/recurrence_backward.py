@@ -24,14 +24,10 @@ sys.path.insert(0, os.path.dirname(__file__))
 from throughput import make_update, timed_interleaved  # noqa: E402
 
 from cosil_jax import networks  # noqa: E402
-from cosil_jax.gru import gru_scan  # noqa: E402
+from cosil_jax.gru import gru_scan, keep_mask  # noqa: E402
 from cosil_jax.lstm import lstm_scan  # noqa: E402
 
 T, B, H = 161, 32, 128
-
-
-def _keep(x_proj, resets):
-    return jnp.ones(x_proj.shape[:-1] + (1,)) if resets is None else (~resets)[..., None].astype(x_proj.dtype)
 
 
 def plain_gru(w_h, b_h, x_proj, h0, dtype=jnp.float32, resets=None):
@@ -45,7 +41,7 @@ def plain_gru(w_h, b_h, x_proj, h0, dtype=jnp.float32, resets=None):
         h = (1 - z) * jnp.tanh(x_n + r * h_n) + z * h
         return h, h
 
-    return lax.scan(step, h0, (_keep(x_proj, resets), x_proj))[1]
+    return lax.scan(step, h0, (keep_mask(x_proj, resets), x_proj))[1]
 
 
 def plain_lstm(w_h, x_proj, h0, c0, dtype=jnp.float32, resets=None):
@@ -58,7 +54,7 @@ def plain_lstm(w_h, x_proj, h0, c0, dtype=jnp.float32, resets=None):
         h = jax.nn.sigmoid(o) * jnp.tanh(c)
         return (h, c), (h, c)
 
-    return lax.scan(step, (h0, c0), (_keep(x_proj, resets), x_proj))[1]
+    return lax.scan(step, (h0, c0), (keep_mask(x_proj, resets), x_proj))[1]
 
 
 def recurrence_alone(repeats: int) -> None:

@@ -53,6 +53,14 @@ def _gates(w_h, b_h, h, x_r, x_z, x_n, dtype):
     return r, z, n, h_n
 
 
+def keep_mask(x_proj: jax.Array, resets=None) -> jax.Array:
+    """[T, B, 1]: 0 where a step begins a new episode (resets [T, B], bool), else 1; the
+    recurrent state entering each step is multiplied by it."""
+    if resets is None:
+        return jnp.ones(x_proj.shape[:-1] + (1,), x_proj.dtype)
+    return (~resets)[..., None].astype(x_proj.dtype)
+
+
 def gru_scan(w_h, b_h, x_proj, h0, dtype=jnp.float32, resets=None):
     """Hidden states [T, B, H] for projected inputs x_proj [T, B, 3H] from h0 [B, H].
 
@@ -60,11 +68,7 @@ def gru_scan(w_h, b_h, x_proj, h0, dtype=jnp.float32, resets=None):
     resets [T, B] (bool), where given, marks the steps that begin a new episode: the
     state entering them is zeroed, so no history (and no gradient) crosses the boundary.
     On-policy rollouts need it (cosil_jax/on_policy.py); replayed whole episodes do not."""
-    if resets is None:
-        keep = jnp.ones(x_proj.shape[:-1] + (1,), x_proj.dtype)
-    else:
-        keep = (~resets)[..., None].astype(x_proj.dtype)
-    return _gru_scan(w_h, b_h, x_proj, h0, keep, dtype)
+    return _gru_scan(w_h, b_h, x_proj, h0, keep_mask(x_proj, resets), dtype)
 
 
 @functools.partial(jax.custom_vjp, nondiff_argnums=(5,))

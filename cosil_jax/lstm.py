@@ -20,7 +20,7 @@ import jax
 import jax.numpy as jnp
 from jax import lax
 
-from cosil_jax.gru import fast_sigmoid, fast_tanh
+from cosil_jax.gru import fast_sigmoid, fast_tanh, keep_mask
 from cosil_jax.precision import matmul
 
 
@@ -35,11 +35,7 @@ def lstm_scan(w_h, x_proj, h0, c0, dtype=jnp.float32, resets=None):
     `dtype` is the operand precision of the hidden matmuls (cosil_jax/precision.py).
     resets [T, B] (bool), where given, marks the steps that begin a new episode: the
     state (h, c) entering them is zeroed, so no history and no gradient crosses it."""
-    if resets is None:
-        keep = jnp.ones(x_proj.shape[:-1] + (1,), x_proj.dtype)
-    else:
-        keep = (~resets)[..., None].astype(x_proj.dtype)
-    return _lstm_scan(w_h, x_proj, h0, c0, keep, dtype)
+    return _lstm_scan(w_h, x_proj, h0, c0, keep_mask(x_proj, resets), dtype)
 
 
 @functools.partial(jax.custom_vjp, nondiff_argnums=(5,))
