@@ -3,6 +3,7 @@
     # once: a venv of its own with torch and this package (torch is not a dependency)
     python3 -m venv ../peer-venv && ../peer-venv/bin/pip install torch==2.13.0 -e .
     ../peer-venv/bin/python benchmarks/peer_update.py [--repeats 10] [--rnn gru lstm] [--threads 1 2]
+    ../peer-venv/bin/python benchmarks/peer_update.py --sweep [--rnn gru] [--rounds 3]   # 4 seeds, 2 cores
 
 Timings only mean something on a quiet machine: run nothing else beside it.
 
@@ -31,7 +32,14 @@ def parse():
     parser.add_argument("--repeats", type=int, default=10)
     parser.add_argument("--rnn", nargs="+", default=["gru", "lstm"], choices=["gru", "lstm"])
     parser.add_argument("--threads", type=int, nargs="+", default=[1, 2])
+    parser.add_argument("--sweep", action="store_true",
+                        help="a 4-seed sweep on 2 cores instead: the peer as two 1-thread processes side by side, "
+                             "ours as 4 vmapped seeds; per seed-update times, rounds alternated")
+    parser.add_argument("--rounds", type=int, default=3, help="--sweep: alternated rounds of each")
     parser.add_argument("--pinned", type=int, default=None, help=argparse.SUPPRESS)  # the child's cores
+    parser.add_argument("--child", choices=["peer", "ours"], help=argparse.SUPPRESS)  # a sweep round's timing
+    parser.add_argument("--core", type=int, default=None, help=argparse.SUPPRESS)  # a sweep child's one core
+    parser.add_argument("--seeds", type=int, default=1, help=argparse.SUPPRESS)  # a sweep child's vmapped seeds
     return parser.parse_args()
 
 
@@ -139,27 +147,16 @@ def torch_update(rnn: str, threads: int):
     return update
 
 
-def jax_update(rnn: str):
-    """A zero-argument function doing one jitted cosil-jax COSIL update on the same shapes."""
+def jax_update(rnn: str, seeds: int = 0):
+    """A zero-argument function doing one jitted cosil-jax COSIL update on the same shapes
+    (throughput.py's; with `seeds`, the update of that many vmapped seeds)."""
     import jax
-    import jax.numpy as jnp
 
-    import cosil_jax as cj
-    from cosil_jax.batch import Batch
-    from cosil_jax.learner import make_learner
-    from cosil_jax.networks import make_networks
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+    from throughput import make_update
 
-    cfg = cj.load_config("configs/car_flag/cosil.yaml", {"network.rnn": rnn, "train.length_buckets": 1})
-    networks = make_networks(cfg.network, OBS, ACT)
-    learner = make_learner(networks, cfg, T - 1)
-    key = jax.random.PRNGKey(0)
-    batch = Batch(
-        obs=jax.random.normal(key, (B, T, OBS)), state=jnp.zeros((B, T, OBS)),
-        action=jnp.tanh(jax.random.normal(key, (B, T, ACT))), reward=jnp.zeros((B, T)),
-        terminal=jnp.zeros((B, T)), expert_action=jnp.ones((B, T, ACT)), length=jnp.full((B,), T - 1, jnp.int32))
-    update = jax.jit(learner.update)
-    state = learner.init(key)
-    return lambda: jax.block_until_ready(update(state, batch, key, jnp.float32(0.5)))
+    update = make_update(T - 1, 1, rnn=rnn, batch_size=B, seeds=seeds)
+    return lambda: jax.block_until_ready(update())
 
 
 def alternate(fns: dict, repeats: int) -> dict:
@@ -174,8 +171,65 @@ def alternate(fns: dict, repeats: int) -> dict:
     return {name: (min(t) * 1e3, sorted(t)[len(t) // 2] * 1e3) for name, t in times.items()}
 
 
+def sweep_child(args) -> int:
+    """One timing of a sweep round, printed as the median in ms and nothing else: the
+    torch update (--child peer) or ours of --seeds vmapped seeds (--child ours), on the
+    one core --core, or on the first --pinned cores."""
+    cores = sorted(os.sched_getaffinity(0))
+    os.sched_setaffinity(0, {cores[args.core]} if args.core is not None else set(cores[:args.pinned]))
+    fn = torch_update(args.rnn[0], 1) if args.child == "peer" else jax_update(args.rnn[0], args.seeds)
+    fn()
+    times = []
+    for _ in range(args.repeats):
+        start = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - start)
+    print(sorted(times)[len(times) // 2] * 1e3)
+    return 0
+
+
+def sweep(args) -> int:
+    """A 4-seed sweep on 2 cores, the ways a user would run it: the peer as two 1-thread
+    processes at once (2 seeds each, one after the other); ours as one program of 4
+    vmapped seeds on both cores, and as two 1-thread processes of 2 vmapped seeds each.
+    Rounds alternate so that a slow spell hits all alike."""
+    def child(*extra):
+        cmd = [sys.executable, __file__, "--repeats", str(args.repeats), "--rnn", args.rnn[0], *extra]
+        return subprocess.Popen(cmd, stdout=subprocess.PIPE, text=True)
+
+    def median_ms(process):
+        out, _ = process.communicate()
+        if process.returncode:
+            raise SystemExit(f"a sweep child failed ({process.returncode})")
+        return float(out.strip().splitlines()[-1])
+
+    print(f"{time.strftime('%Y-%m-%d %H:%M:%S UTC', time.gmtime())}, a 4-seed sweep on 2 cores, {args.rnn[0]}, "
+          f"B={B}, T={T}, median of {args.repeats} calls per round, ms per seed-update:", flush=True)
+    layouts = {"peer (2 x 1-thread processes)": ("peer", 1), "ours (4 vmapped seeds)": ("ours", 4),
+               "ours (2 x 1-thread processes of 2 seeds)": ("ours", 2)}
+    times = {name: [] for name in layouts}
+    for round_ in range(args.rounds):
+        for name, (who, seeds) in layouts.items():
+            if seeds == 4:  # one program on both cores
+                times[name].append(median_ms(child("--child", who, "--pinned", "2", "--seeds", "4")) / 4)
+            else:  # one process per core at once, each `seeds` seeds one update apart
+                pair = [child("--child", who, "--core", str(core), "--seeds", str(seeds)) for core in (0, 1)]
+                times[name].append(max(median_ms(p) for p in pair) / (2 * seeds))
+        print(f"  round {round_ + 1}: " + ", ".join(f"{name} {t[-1]:.1f}" for name, t in times.items()), flush=True)
+    medians = {name: sorted(t)[len(t) // 2] for name, t in times.items()}
+    peer = medians.pop("peer (2 x 1-thread processes)")
+    for name, ours in medians.items():
+        print(f"  median of the rounds: peer {peer:.1f} ms, {name} {ours:.1f} ms per seed-update, "
+              f"peer / ours {peer / ours:.2f}x", flush=True)
+    return 0
+
+
 def main():
     args = parse()
+    if args.child:
+        return sweep_child(args)
+    if args.sweep:
+        return sweep(args)
     if args.pinned is None:
         # Each thread count runs in its own process, pinned to that many cores before jax
         # and torch start their thread pools (XLA sizes its pool once, at start-up).
