@@ -34,7 +34,8 @@ def parse():
     parser.add_argument("--threads", type=int, nargs="+", default=[1, 2])
     parser.add_argument("--sweep", action="store_true",
                         help="a 4-seed sweep on 2 cores instead: the peer as two 1-thread processes side by side, "
-                             "ours as 4 vmapped seeds; per seed-update times, rounds alternated")
+                             "ours as 4 vmapped seeds and as two 1-thread processes of 2; per seed-update times, "
+                             "rounds alternated")
     parser.add_argument("--rounds", type=int, default=3, help="--sweep: alternated rounds of each")
     parser.add_argument("--pinned", type=int, default=None, help=argparse.SUPPRESS)  # the child's cores
     parser.add_argument("--child", choices=["peer", "ours"], help=argparse.SUPPRESS)  # a sweep round's timing
@@ -178,13 +179,8 @@ def sweep_child(args) -> int:
     cores = sorted(os.sched_getaffinity(0))
     os.sched_setaffinity(0, {cores[args.core]} if args.core is not None else set(cores[:args.pinned]))
     fn = torch_update(args.rnn[0], 1) if args.child == "peer" else jax_update(args.rnn[0], args.seeds)
-    fn()
-    times = []
-    for _ in range(args.repeats):
-        start = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - start)
-    print(sorted(times)[len(times) // 2] * 1e3)
+    _, median = alternate({args.child: fn}, args.repeats)[args.child]
+    print(median)
     return 0
 
 

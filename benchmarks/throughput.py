@@ -23,7 +23,7 @@ from cosil_jax.learner import make_learner
 from cosil_jax.batch import Batch
 from cosil_jax.networks import make_networks
 
-REFERENCE_UPDATE_MS, FLOOR_UPDATE_MS = 178.0, 55.0
+FLOOR_UPDATE_MS = 55.0
 
 
 def timed(fn, *args, repeats):
