@@ -6,7 +6,10 @@ per seed under vmap, each with the run's key, which names the seed. After each
 evaluation a seed's params go to seed_<i>/checkpoints (step: env steps) and its whole
 TrainState to seed_<i>/resume (step: evaluation index; `cosil resume` continues from
 there). Both are written by a background thread so that the callback (and training)
-never waits on disk; `close()` drains it, on every exit path. metrics.csv rows carry
+never waits on disk; `close()` drains it, on every exit path. A save that has not
+finished after `save_timeout` seconds (a writer stuck in the file system; seen once in a
+long run, which then went on for hours saving nothing) stops training with an error, so
+that at most one evaluation's states go unsaved. metrics.csv rows carry
 wall_seconds, the run's elapsed time (summed over resumed segments). The same scalars go
 to seed_<i>/tensorboard/ (tensorboardX's writer; one TensorBoard run per seed, at the
 env step), so that `tensorboard --logdir RUN_DIR` shows the seeds side by side.
@@ -17,8 +20,10 @@ import csv
 import logging
 import math
 import queue
+import sys
 import threading
 import time
+import traceback
 from pathlib import Path
 from typing import Optional, Sequence
 
@@ -66,7 +71,8 @@ class RunReporter:
 
     def __init__(self, out_dir: Path, keys: Sequence, seeds: Sequence[int], total_env_steps: int,
                  progress_every: int, show_progress: bool = True, resumed_at_steps: int = 0,
-                 wall_offset: float = 0.0, run_dirs: Optional[Sequence[Path]] = None):
+                 wall_offset: float = 0.0, run_dirs: Optional[Sequence[Path]] = None,
+                 save_timeout: float = 600.0):
         """keys: what each run's callbacks receive to name it (its key or run_id);
         callbacks from any other run (the padding of a sharded sweep) are ignored.
         resumed_at_steps and wall_offset continue a resumed run: its env steps and
@@ -85,6 +91,8 @@ class RunReporter:
         self.stop_requested = False
         self.closed = False
         self.error = None
+        self.save_timeout = save_timeout
+        self._saving = None  # (run index, env step, start time) of the save in progress
         self._bar = tqdm(total=total_env_steps, initial=resumed_at_steps, unit="step", disable=not show_progress,
                          dynamic_ncols=True, desc="env steps")
         # Every evaluation's params are kept (a few MB per run: they show how a policy
@@ -108,6 +116,7 @@ class RunReporter:
     def _progress(self, key, env_steps) -> None:
         if self.stop_requested or self.closed:
             raise TrainingInterrupted("training interrupted")
+        self._check_writer()
         i = self._index.get(_seed_key(key))
         if i is None:  # padding
             return
@@ -115,8 +124,7 @@ class RunReporter:
         self._bar.update(min(self._steps) - self._bar.n)
 
     def _evaluation(self, key, eval_index, record, state) -> None:
-        if self.error is not None:  # the checkpoint thread failed
-            raise self.error
+        self._check_writer()
         if self.closed:  # a second Ctrl-C left training running: write nothing more
             raise TrainingInterrupted("training interrupted")
         i = self._index.get(_seed_key(key))
@@ -141,6 +149,28 @@ class RunReporter:
             raise TrainingInterrupted("training interrupted")
 
     # -- host side ---------------------------------------------------------------------
+
+    def _stuck_save(self) -> Optional[CheckpointFailed]:
+        """The error for a save running past save_timeout (its thread's stack goes to
+        stuck_checkpoint.txt in the run directory, for finding out where it hangs)."""
+        saving = self._saving
+        if saving is None or time.time() - saving[2] <= self.save_timeout:
+            return None
+        i, step, started = saving
+        frame = sys._current_frames().get(self._thread.ident)
+        stack = "".join(traceback.format_stack(frame)) if frame is not None else "(the thread has ended)\n"
+        (self.out_dir / "stuck_checkpoint.txt").write_text(f"{self._label(i)}, env step {step}:\n{stack}")
+        return CheckpointFailed(f"{self._label(i)}: saving the checkpoint of env step {step} in {self.seed_dir(i)} "
+                                f"has not finished after {time.time() - started:.0f} s (its stack: "
+                                f"{self.out_dir / 'stuck_checkpoint.txt'}); training stops rather than go on unsaved: "
+                                f"`cosil resume {self.out_dir}` continues from the last evaluation that every seed saved")
+
+    def _check_writer(self) -> None:
+        """Raises the checkpoint thread's failure, or a save stuck past save_timeout."""
+        if self.error is None:
+            self.error = self._stuck_save()
+        if self.error is not None:
+            raise self.error
 
     def _write_row(self, i: int, row: dict) -> None:
         if self._csv[i] is None:
@@ -175,10 +205,12 @@ class RunReporter:
             if item is None:
                 return
             i, step, eval_index, state = item
+            self._saving = (i, step, time.time())
             try:
                 self._writers[i].save(step, final_params(state.learner))
                 self.last_checkpoint[i] = step
                 self._resume_writers[i].save(eval_index, state)
+                self._saving = None
             except Exception as error:  # reported by the next evaluation callback, and by close()
                 self.error = CheckpointFailed(f"{self._label(i)}: saving the checkpoint of env step {step} "
                                               f"in {self.seed_dir(i)} failed: {error}")
@@ -189,9 +221,14 @@ class RunReporter:
         self.closed = True
         if self._thread.is_alive():
             self._queue.put(None)
-            self._thread.join()
-        for writer in self._writers + self._resume_writers:
-            writer.close()
+            # A stuck save never returns; waiting for it would hang the exit too.
+            while self._thread.is_alive() and self._stuck_save() is None:
+                self._thread.join(timeout=1.0)
+        if self._thread.is_alive():  # stuck: its writers are left to the process's exit
+            self.error = self.error or self._stuck_save()
+        else:
+            for writer in self._writers + self._resume_writers:
+                writer.close()
         for entry in self._csv:
             if entry is not None:
                 entry[0].close()

@@ -1,6 +1,8 @@
 """The command line: run directory, metrics, checkpoints, interruption, divergence."""
 import csv
 import json
+import threading
+import time
 
 import jax
 import numpy as np
@@ -133,6 +135,32 @@ def test_a_failing_checkpoint_stops_training_with_its_cause(tmp_path, tiny_state
         reporter._evaluation(key, 1, {"env_steps": 100, "eval/success": 0.5}, tiny_state)
     reporter.close()
     assert len(_rows(tmp_path / "seed_0" / "metrics.csv")) == 1
+
+
+def test_a_stuck_checkpoint_stops_training_and_close_does_not_wait_for_it(tmp_path, tiny_state, monkeypatch):
+    release = threading.Event()
+
+    def stuck(self, step, tree):
+        release.wait()
+
+    monkeypatch.setattr(checkpoint.CheckpointWriter, "save", stuck)
+    key = jax.random.PRNGKey(0)
+    reporter = RunReporter(tmp_path, [key], [0], total_env_steps=100, progress_every=1, show_progress=False,
+                           save_timeout=0.5)
+    reporter._evaluation(key, 0, {"env_steps": 50, "eval/success": 0.5}, tiny_state)
+    reporter._progress(key, 60)  # within the timeout: training goes on
+    time.sleep(1.0)
+    with pytest.raises(CheckpointFailed, match=r"env step 50 .* has not finished after 1 s.*cosil resume"):
+        reporter._progress(key, 70)
+    assert "in stuck" in (tmp_path / "stuck_checkpoint.txt").read_text()  # where the writer waits
+    with pytest.raises(CheckpointFailed):  # nor is a later evaluation recorded
+        reporter._evaluation(key, 1, {"env_steps": 100, "eval/success": 0.5}, tiny_state)
+    started = time.time()
+    reporter.close()
+    assert time.time() - started < 5
+    assert isinstance(reporter.error, CheckpointFailed)
+    assert len(_rows(tmp_path / "seed_0" / "metrics.csv")) == 1
+    release.set()
 
 
 def test_bad_config_is_reported_before_anything_is_written(tmp_path, capsys):
