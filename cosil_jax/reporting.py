@@ -6,10 +6,12 @@ per seed under vmap, each with the run's key, which names the seed. After each
 evaluation a seed's params go to seed_<i>/checkpoints (step: env steps) and its whole
 TrainState to seed_<i>/resume (step: evaluation index; `cosil resume` continues from
 there). Both are written by a background thread so that the callback (and training)
-never waits on disk; `close()` drains it, on every exit path. A save that has not
-finished after `save_timeout` seconds (a writer stuck in the file system; seen once in a
-long run, which then went on for hours saving nothing) stops training with an error, so
-that at most one evaluation's states go unsaved. metrics.csv rows carry
+never waits on disk; `close()` drains it, on every exit path. A save still running at
+the next evaluation after `save_timeout` seconds of the process's CPU time (a stuck
+writer: seen once in a long run, which then went on for hours saving nothing) stops
+training with an error, so that at most one evaluation's states go unsaved. CPU time,
+not wall time, so that a process paused mid-save (Ctrl-Z, kill -STOP) is not taken
+for stuck when it continues. metrics.csv rows carry
 wall_seconds, the run's elapsed time (summed over resumed segments). The same scalars go
 to seed_<i>/tensorboard/ (tensorboardX's writer; one TensorBoard run per seed, at the
 env step), so that `tensorboard --logdir RUN_DIR` shows the seeds side by side.
@@ -92,7 +94,7 @@ class RunReporter:
         self.closed = False
         self.error = None
         self.save_timeout = save_timeout
-        self._saving = None  # (run index, env step, start time) of the save in progress
+        self._saving = None  # (run index, env step, process time, wall time) of the save in progress
         self._bar = tqdm(total=total_env_steps, initial=resumed_at_steps, unit="step", disable=not show_progress,
                          dynamic_ncols=True, desc="env steps")
         # Every evaluation's params are kept (a few MB per run: they show how a policy
@@ -116,7 +118,6 @@ class RunReporter:
     def _progress(self, key, env_steps) -> None:
         if self.stop_requested or self.closed:
             raise TrainingInterrupted("training interrupted")
-        self._check_writer()
         i = self._index.get(_seed_key(key))
         if i is None:  # padding
             return
@@ -150,18 +151,24 @@ class RunReporter:
 
     # -- host side ---------------------------------------------------------------------
 
-    def _stuck_save(self) -> Optional[CheckpointFailed]:
-        """The error for a save running past save_timeout (its thread's stack goes to
-        stuck_checkpoint.txt in the run directory, for finding out where it hangs)."""
+    def _stuck_save(self, waiting_since: Optional[float] = None) -> Optional[CheckpointFailed]:
+        """The error for a save running past save_timeout: seconds of the process's CPU
+        time (training keeps a core busy), or, with waiting_since (close(), when nothing
+        else runs), wall seconds since then. Its thread's stack goes to
+        stuck_checkpoint.txt in the run directory, for finding out where it hangs."""
         saving = self._saving
-        if saving is None or time.time() - saving[2] <= self.save_timeout:
+        if saving is None:
             return None
-        i, step, started = saving
+        i, step, started_cpu, started_wall = saving
+        running = (time.process_time() - started_cpu if waiting_since is None
+                   else time.time() - max(started_wall, waiting_since))
+        if running <= self.save_timeout:
+            return None
         frame = sys._current_frames().get(self._thread.ident)
         stack = "".join(traceback.format_stack(frame)) if frame is not None else "(the thread has ended)\n"
         (self.out_dir / "stuck_checkpoint.txt").write_text(f"{self._label(i)}, env step {step}:\n{stack}")
         return CheckpointFailed(f"{self._label(i)}: saving the checkpoint of env step {step} in {self.seed_dir(i)} "
-                                f"has not finished after {time.time() - started:.0f} s (its stack: "
+                                f"has not finished in {self.save_timeout:g} s (its stack: "
                                 f"{self.out_dir / 'stuck_checkpoint.txt'}); training stops rather than go on unsaved: "
                                 f"`cosil resume {self.out_dir}` continues from the last evaluation that every seed saved")
 
@@ -205,7 +212,7 @@ class RunReporter:
             if item is None:
                 return
             i, step, eval_index, state = item
-            self._saving = (i, step, time.time())
+            self._saving = (i, step, time.process_time(), time.time())
             try:
                 self._writers[i].save(step, final_params(state.learner))
                 self.last_checkpoint[i] = step
@@ -222,10 +229,11 @@ class RunReporter:
         if self._thread.is_alive():
             self._queue.put(None)
             # A stuck save never returns; waiting for it would hang the exit too.
-            while self._thread.is_alive() and self._stuck_save() is None:
+            closing = time.time()
+            while self._thread.is_alive() and self._stuck_save(closing) is None:
                 self._thread.join(timeout=1.0)
         if self._thread.is_alive():  # stuck: its writers are left to the process's exit
-            self.error = self.error or self._stuck_save()
+            self.error = self.error or self._stuck_save(closing)
         else:
             for writer in self._writers + self._resume_writers:
                 writer.close()

@@ -146,20 +146,21 @@ def test_a_stuck_checkpoint_stops_training_and_close_does_not_wait_for_it(tmp_pa
     monkeypatch.setattr(checkpoint.CheckpointWriter, "save", stuck)
     key = jax.random.PRNGKey(0)
     reporter = RunReporter(tmp_path, [key], [0], total_env_steps=100, progress_every=1, show_progress=False,
-                           save_timeout=0.5)
+                           save_timeout=1.5)
     reporter._evaluation(key, 0, {"env_steps": 50, "eval/success": 0.5}, tiny_state)
-    reporter._progress(key, 60)  # within the timeout: training goes on
-    time.sleep(1.0)
-    with pytest.raises(CheckpointFailed, match=r"env step 50 .* has not finished after 1 s.*cosil resume"):
-        reporter._progress(key, 70)
+    time.sleep(1.0)  # a pause (as kill -STOP) uses no CPU time: not taken for stuck
+    reporter._evaluation(key, 1, {"env_steps": 100, "eval/success": 0.5}, tiny_state)
+    busy = time.process_time()
+    while time.process_time() - busy < 1.6:  # training goes on, the save does not end
+        pass
+    with pytest.raises(CheckpointFailed, match=r"env step 50 .* has not finished in 1.5 s.*cosil resume"):
+        reporter._evaluation(key, 2, {"env_steps": 150, "eval/success": 0.5}, tiny_state)
     assert "in stuck" in (tmp_path / "stuck_checkpoint.txt").read_text()  # where the writer waits
-    with pytest.raises(CheckpointFailed):  # nor is a later evaluation recorded
-        reporter._evaluation(key, 1, {"env_steps": 100, "eval/success": 0.5}, tiny_state)
     started = time.time()
     reporter.close()
     assert time.time() - started < 5
     assert isinstance(reporter.error, CheckpointFailed)
-    assert len(_rows(tmp_path / "seed_0" / "metrics.csv")) == 1
+    assert len(_rows(tmp_path / "seed_0" / "metrics.csv")) == 2
     release.set()
 
 
