@@ -95,6 +95,7 @@ class RunReporter:
         self.error = None
         self.save_timeout = save_timeout
         self._saving = None  # (run index, env step, process time, wall time) of the save in progress
+        self._stuck = False  # that save was found stuck: close() does not wait for it
         self._bar = tqdm(total=total_env_steps, initial=resumed_at_steps, unit="step", disable=not show_progress,
                          dynamic_ncols=True, desc="env steps")
         # Every evaluation's params are kept (a few MB per run: they show how a policy
@@ -176,6 +177,7 @@ class RunReporter:
         """Raises the checkpoint thread's failure, or a save stuck past save_timeout."""
         if self.error is None:
             self.error = self._stuck_save()
+            self._stuck = self.error is not None
         if self.error is not None:
             raise self.error
 
@@ -226,15 +228,16 @@ class RunReporter:
     def close(self) -> None:
         """Finishes pending checkpoints and closes files; safe to call more than once."""
         self.closed = True
-        if self._thread.is_alive():
+        if self._thread.is_alive() and not self._stuck:
             self._queue.put(None)
             # A stuck save never returns; waiting for it would hang the exit too.
             closing = time.time()
-            while self._thread.is_alive() and self._stuck_save(closing) is None:
+            while self._thread.is_alive() and not self._stuck:
                 self._thread.join(timeout=1.0)
-        if self._thread.is_alive():  # stuck: its writers are left to the process's exit
-            self.error = self.error or self._stuck_save(closing)
-        else:
+                stuck = self._stuck_save(closing)
+                if stuck is not None:
+                    self.error, self._stuck = self.error or stuck, True
+        if not self._thread.is_alive():  # a stuck one's writers are left to the process's exit
             for writer in self._writers + self._resume_writers:
                 writer.close()
         for entry in self._csv:

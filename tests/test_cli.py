@@ -157,10 +157,25 @@ def test_a_stuck_checkpoint_stops_training_and_close_does_not_wait_for_it(tmp_pa
         reporter._evaluation(key, 2, {"env_steps": 150, "eval/success": 0.5}, tiny_state)
     assert "in stuck" in (tmp_path / "stuck_checkpoint.txt").read_text()  # where the writer waits
     started = time.time()
+    reporter.close()  # found stuck already: not waited for again
+    assert time.time() - started < 1.0
     reporter.close()
-    assert time.time() - started < 5
     assert isinstance(reporter.error, CheckpointFailed)
     assert len(_rows(tmp_path / "seed_0" / "metrics.csv")) == 2
+    release.set()
+
+
+def test_close_gives_up_on_a_save_that_hangs_after_the_last_evaluation(tmp_path, tiny_state, monkeypatch):
+    release = threading.Event()
+    monkeypatch.setattr(checkpoint.CheckpointWriter, "save", lambda self, step, tree: release.wait())
+    key = jax.random.PRNGKey(0)
+    reporter = RunReporter(tmp_path, [key], [0], total_env_steps=100, progress_every=1, show_progress=False,
+                           save_timeout=0.5)
+    reporter._evaluation(key, 0, {"env_steps": 50, "eval/success": 0.5}, tiny_state)
+    started = time.time()
+    reporter.close()  # waits save_timeout wall seconds, then reports the hang
+    assert 0.5 <= time.time() - started < 3.0
+    assert isinstance(reporter.error, CheckpointFailed) and "env step 50" in str(reporter.error)
     release.set()
 
 
