@@ -4,16 +4,20 @@ respect to the kernel, for one seed and for 4 vmapped seeds (each with its own k
 
 vmap turns a convolution with per-seed kernels into a grouped convolution, which XLA:CPU
 runs slowly; the same layer written as im2col (the four shifted views side by side, one
-matmul) vmaps into a batched matmul. Both are computed alternately in one run, with
-their largest difference.
+matmul) vmaps into a batched matmul. All four are timed with calls alternated in one
+run (throughput.timed_interleaved, medians), and their largest difference printed.
 
     python benchmarks/conv_vmap.py
 """
-import time
+import os
+import sys
 
 import jax
 import jax.numpy as jnp
 from jax import lax
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from throughput import timed_interleaved  # noqa: E402
 
 
 def conv(x, kernel):
@@ -27,29 +31,19 @@ def im2col(x, kernel):
     return patches @ kernel.reshape(-1, kernel.shape[-1])
 
 
-def _ms(fn, *args, repeats=5):
-    jax.block_until_ready(fn(*args))
-    start = time.perf_counter()
-    for _ in range(repeats):
-        jax.block_until_ready(fn(*args))
-    return (time.perf_counter() - start) / repeats * 1e3
-
-
 def main():
     x = jax.random.normal(jax.random.PRNGKey(0), (4, 3232, 7, 7, 20))
     kernel = jax.random.normal(jax.random.PRNGKey(1), (4, 2, 2, 20, 16))
     print(f"largest difference, conv against im2col: {float(jnp.max(jnp.abs(conv(x[0], kernel[0]) - im2col(x[0], kernel[0])))):.2e}")
-    grads = {}
+    fns = {}
     for name, layer in (("lax.conv", conv), ("im2col", im2col)):
         grad = jax.grad(lambda k, v, layer=layer: jnp.sum(jnp.tanh(layer(v, k))))
-        grads[name] = (jax.jit(grad), jax.jit(jax.vmap(grad)))
-    times = {name: ([], []) for name in grads}
-    for _ in range(3):  # alternated rounds
-        for name, (one, four) in grads.items():
-            times[name][0].append(_ms(one, kernel[0], x[0]))
-            times[name][1].append(_ms(four, kernel, x))
-    for name, (one, four) in times.items():
-        one, four = sorted(one)[1], sorted(four)[1]
+        one, four = jax.jit(grad), jax.jit(jax.vmap(grad))
+        fns[(name, 1)] = lambda one=one: one(kernel[0], x[0])
+        fns[(name, 4)] = lambda four=four: four(kernel, x)
+    medians = {key: median for key, (_, median) in timed_interleaved(fns, repeats=15).items()}
+    for name in ("lax.conv", "im2col"):
+        one, four = medians[(name, 1)] * 1e3, medians[(name, 4)] * 1e3
         print(f"{name}: kernel gradient, 1 seed {one:.1f} ms, 4 vmapped seeds {four:.1f} ms ({four / one:.2f}x one seed)")
 
 
