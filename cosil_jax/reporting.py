@@ -232,11 +232,12 @@ class RunReporter:
             self._queue.put(None)
             # A stuck save never returns; waiting for it would hang the exit too.
             closing = time.time()
-            while self._thread.is_alive() and not self._stuck:
+            while self._thread.is_alive():
                 self._thread.join(timeout=1.0)
                 stuck = self._stuck_save(closing)
                 if stuck is not None:
                     self.error, self._stuck = self.error or stuck, True
+                    break
         if not self._thread.is_alive():  # a stuck one's writers are left to the process's exit
             for writer in self._writers + self._resume_writers:
                 writer.close()
