@@ -31,6 +31,25 @@ MINIGRID_VIEW = (7, 7, 3)
 MINIGRID_VOCAB = (11, 6, 3)  # minigrid's object types, colours, door states
 
 
+class Conv2x2(nn.Module):
+    """nn.Conv(features, (2, 2), padding="VALID"), the same parameters (names, shapes,
+    initialisers), computed as im2col: the four shifted views side by side, times the
+    kernel as one [4C, F] matrix. Under vmap over seeds, each with its own kernel,
+    lax.conv becomes a grouped convolution, which XLA:CPU runs 6.4x slower than one seed;
+    this is a batched matmul (benchmarks/conv_vmap.py)."""
+
+    features: int
+
+    @nn.compact
+    def __call__(self, x):
+        kernel = self.param("kernel", nn.initializers.lecun_normal(), (2, 2, x.shape[-1], self.features))
+        bias = self.param("bias", nn.initializers.zeros, (self.features,))
+        h, w = x.shape[-3] - 1, x.shape[-2] - 1
+        # The order (i, j) then channel matches the kernel's [2, 2, C] leading axes.
+        patches = jnp.concatenate([x[..., i:i + h, j:j + w, :] for i in (0, 1) for j in (0, 1)], axis=-1)
+        return patches @ kernel.reshape(-1, self.features) + bias
+
+
 class MinigridCNN(nn.Module):
     """[N, 147] flattened minigrid views (indices, [x, y, channel]; any dtype) -> [N, 64]."""
 
@@ -38,10 +57,11 @@ class MinigridCNN(nn.Module):
     def __call__(self, obs):
         view = obs.reshape((-1,) + MINIGRID_VIEW).astype(jnp.int32)
         x = jnp.concatenate([jax.nn.one_hot(view[..., c], n) for c, n in enumerate(MINIGRID_VOCAB)], axis=-1)
-        x = nn.relu(nn.Conv(16, (2, 2), padding="VALID")(x))
+        # Named as nn.Conv's would be, so that checkpoints of either form load in both.
+        x = nn.relu(Conv2x2(16, name="Conv_0")(x))
         x = nn.max_pool(x, (2, 2), strides=(2, 2))
-        x = nn.relu(nn.Conv(32, (2, 2), padding="VALID")(x))
-        x = nn.relu(nn.Conv(64, (2, 2), padding="VALID")(x))
+        x = nn.relu(Conv2x2(32, name="Conv_1")(x))
+        x = nn.relu(Conv2x2(64, name="Conv_2")(x))
         return x.reshape(x.shape[0], -1)
 
 

@@ -1,5 +1,7 @@
 """The Minigrid CNN of appendix table 3 (cosil_jax/encoders.py), the networks that use
 it on uint8 views, and the compact buffer that stores them."""
+import chex
+import flax.linen as nn
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -21,6 +23,32 @@ def test_cnn_layers_chain_as_documented():
     assert kernels == [(2, 2, 20, 16), (2, 2, 16, 32), (2, 2, 32, 64)]
     out = MinigridCNN().apply({"params": params}, jnp.zeros((5, 147), jnp.uint8))
     assert out.shape == (5, 64)
+
+
+class _ConvReference(nn.Module):
+    """The table-3 chain written with flax's nn.Conv, the independent form of MinigridCNN."""
+
+    @nn.compact
+    def __call__(self, obs):
+        view = obs.reshape((-1, 7, 7, 3)).astype(jnp.int32)
+        x = jnp.concatenate([jax.nn.one_hot(view[..., c], n) for c, n in enumerate((11, 6, 3))], axis=-1)
+        x = nn.relu(nn.Conv(16, (2, 2), padding="VALID")(x))
+        x = nn.max_pool(x, (2, 2), strides=(2, 2))
+        x = nn.relu(nn.Conv(32, (2, 2), padding="VALID")(x))
+        x = nn.relu(nn.Conv(64, (2, 2), padding="VALID")(x))
+        return x.reshape(x.shape[0], -1)
+
+
+def test_the_im2col_convolutions_equal_nn_conv_in_init_output_and_gradient():
+    views = jax.random.randint(jax.random.key(1), (9, 147), 0, 3).astype(jnp.uint8)
+    ours = MinigridCNN().init(jax.random.key(0), views)["params"]
+    reference = _ConvReference().init(jax.random.key(0), views)["params"]
+    chex.assert_trees_all_equal(ours, reference)  # same names, shapes and initial values
+    params = jax.tree.map(lambda x: x + 0.1 * jax.random.normal(jax.random.key(2), x.shape), ours)  # nonzero biases
+    np.testing.assert_allclose(MinigridCNN().apply({"params": params}, views),
+                               _ConvReference().apply({"params": params}, views), rtol=1e-5, atol=1e-6)
+    loss = lambda module: jax.grad(lambda q: jnp.sum(jnp.tanh(module.apply({"params": q}, views))))(params)
+    chex.assert_trees_all_close(loss(MinigridCNN()), loss(_ConvReference()), rtol=1e-4, atol=1e-6)
 
 
 def test_networks_act_on_uint8_views():
