@@ -20,34 +20,48 @@ so the encoder gives 64 features. The view's cells are categories (object, colou
 state indices), not intensities, so each channel is one-hot encoded first (11 + 6 + 3 =
 20 input planes instead of table 3's 3 raw index planes).
 
+Both compute their convolutions as im2col (strided views side by side, one matmul), with
+nn.Conv's parameters: under a vmapped seed sweep lax.conv turns into a grouped
+convolution, several times slower on XLA:CPU than the seeds one by one.
+
 Layer: pieces.
 """
 import flax.linen as nn
 import jax
 import jax.numpy as jnp
-from jax import lax
 
 MINIGRID_VIEW = (7, 7, 3)
 MINIGRID_VOCAB = (11, 6, 3)  # minigrid's object types, colours, door states
 
 
-class Conv2x2(nn.Module):
-    """nn.Conv(features, (2, 2), padding="VALID"), the same parameters (names, shapes,
-    initialisers), computed as im2col: the four shifted views side by side, times the
-    kernel as one [4C, F] matrix. Under vmap over seeds, each with its own kernel,
-    lax.conv becomes a grouped convolution, which XLA:CPU runs 6.4x slower than one seed;
-    this is a batched matmul (benchmarks/conv_vmap.py)."""
+def im2col_conv(x, kernel, stride: int = 1):
+    """A VALID convolution of [N, H, W, C] by a [k, k, C, F] kernel as im2col: the k*k
+    strided views of x side by side, [N, Ho, Wo, k*k*C], times the kernel as one matrix.
+    Under vmap over seeds, each with its own kernel, lax.conv becomes a grouped
+    convolution, which XLA:CPU runs several times slower than the seeds one by one; this
+    becomes a batched matmul (benchmarks/conv_vmap.py). It is faster for one seed too."""
+    k = kernel.shape[0]
+    ho, wo = (x.shape[-3] - k) // stride + 1, (x.shape[-2] - k) // stride + 1
+    # The order (i, j) then channel matches the kernel's [k, k, C] leading axes.
+    views = [x[..., i:i + stride * (ho - 1) + 1:stride, j:j + stride * (wo - 1) + 1:stride, :]
+             for i in range(k) for j in range(k)]
+    return jnp.concatenate(views, axis=-1) @ kernel.reshape(-1, kernel.shape[-1])
+
+
+class Im2colConv(nn.Module):
+    """nn.Conv(features, (k, k), strides=stride, padding="VALID") with the same parameters
+    (names, shapes, initialisers), computed by im2col_conv."""
 
     features: int
+    kernel_size: int
+    stride: int = 1
 
     @nn.compact
     def __call__(self, x):
-        kernel = self.param("kernel", nn.initializers.lecun_normal(), (2, 2, x.shape[-1], self.features))
+        kernel = self.param("kernel", nn.initializers.lecun_normal(),
+                            (self.kernel_size, self.kernel_size, x.shape[-1], self.features))
         bias = self.param("bias", nn.initializers.zeros, (self.features,))
-        h, w = x.shape[-3] - 1, x.shape[-2] - 1
-        # The order (i, j) then channel matches the kernel's [2, 2, C] leading axes.
-        patches = jnp.concatenate([x[..., i:i + h, j:j + w, :] for i in (0, 1) for j in (0, 1)], axis=-1)
-        return patches @ kernel.reshape(-1, self.features) + bias
+        return im2col_conv(x, kernel, self.stride) + bias
 
 
 class MinigridCNN(nn.Module):
@@ -58,10 +72,10 @@ class MinigridCNN(nn.Module):
         view = obs.reshape((-1,) + MINIGRID_VIEW).astype(jnp.int32)
         x = jnp.concatenate([jax.nn.one_hot(view[..., c], n) for c, n in enumerate(MINIGRID_VOCAB)], axis=-1)
         # Named as nn.Conv's would be, so that checkpoints of either form load in both.
-        x = nn.relu(Conv2x2(16, name="Conv_0")(x))
+        x = nn.relu(Im2colConv(16, 2, name="Conv_0")(x))
         x = nn.max_pool(x, (2, 2), strides=(2, 2))
-        x = nn.relu(Conv2x2(32, name="Conv_1")(x))
-        x = nn.relu(Conv2x2(64, name="Conv_2")(x))
+        x = nn.relu(Im2colConv(32, 2, name="Conv_1")(x))
+        x = nn.relu(Im2colConv(64, 2, name="Conv_2")(x))
         return x.reshape(x.shape[0], -1)
 
 
@@ -83,10 +97,11 @@ class NatureCNN(nn.Module):
         # on 1632 images, 2026-12-16; tests/test_encoders.py checks the equality).
         kernel = self.param("first_kernel", nn.initializers.lecun_normal(), (8, 8, 3, 32))
         bias = self.param("first_bias", nn.initializers.zeros, (32,))
-        x = lax.conv_general_dilated(depth, kernel[:, :, :1], (4, 4), "VALID", dimension_numbers=("NHWC", "HWIO", "NHWC"))
+        x = im2col_conv(depth, kernel[:, :, :1], 4)
         x = nn.relu(x + (flags @ jnp.sum(kernel[:, :, 1:], axis=(0, 1)))[:, None, None] + bias)
-        x = nn.relu(nn.Conv(64, (4, 4), strides=(2, 2), padding="VALID")(x))
-        x = nn.relu(nn.Conv(64, (3, 3), strides=(1, 1), padding="VALID")(x))
+        # Named as nn.Conv's would be, so that checkpoints of either form load in both.
+        x = nn.relu(Im2colConv(64, 4, 2, name="Conv_0")(x))
+        x = nn.relu(Im2colConv(64, 3, 1, name="Conv_1")(x))
         return nn.relu(nn.Dense(128)(x.reshape(n, -1)))
 
 

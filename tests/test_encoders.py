@@ -85,6 +85,25 @@ def test_encoder_config_errors(overrides, message):
         cj.load_config(MEMORY, overrides)
 
 
+class _NatureReference(nn.Module):
+    """Table 3's Block-Picking CNN as written plainly: the 84x84x3 tensor built, then
+    lax.conv and flax's nn.Conv (the independent form of NatureCNN)."""
+
+    @nn.compact
+    def __call__(self, obs):
+        n = obs.shape[0]
+        depth = obs[:, :84 * 84].reshape(n, 84, 84, 1) / 255.0
+        planes = jnp.broadcast_to(obs[:, None, None, -2:].astype(jnp.float32), (n, 84, 84, 2))
+        kernel = self.param("first_kernel", nn.initializers.lecun_normal(), (8, 8, 3, 32))
+        bias = self.param("first_bias", nn.initializers.zeros, (32,))
+        x = jax.lax.conv_general_dilated(jnp.concatenate([depth, planes], axis=-1), kernel, (4, 4), "VALID",
+                                         dimension_numbers=("NHWC", "HWIO", "NHWC"))
+        x = nn.relu(x + bias)
+        x = nn.relu(nn.Conv(64, (4, 4), strides=(2, 2), padding="VALID")(x))
+        x = nn.relu(nn.Conv(64, (3, 3), padding="VALID")(x))
+        return nn.relu(nn.Dense(128)(x.reshape(n, -1)))
+
+
 def test_nature_cnn_builds_the_84x84x3_tensor_inside_and_gives_128_features():
     """Table 3's Block-Picking CNN with the Nature-DQN strides: 84 -> 20 -> 9 -> 7, 7x7x64 = 3136."""
     from cosil_jax.encoders import NatureCNN
@@ -93,28 +112,17 @@ def test_nature_cnn_builds_the_84x84x3_tensor_inside_and_gives_128_features():
     assert params["first_kernel"].shape == (8, 8, 3, 32)
     assert [params[f"Conv_{i}"]["kernel"].shape for i in range(2)] == [(4, 4, 32, 64), (3, 3, 64, 64)]
     assert params["Dense_0"]["kernel"].shape == (3136, 128)
+    # Same names, shapes and initial values as the plain form's.
+    chex.assert_trees_all_equal(params, _NatureReference().init(jax.random.key(0), jnp.zeros((1, 84 * 84 + 2)))["params"])
     obs = jax.random.randint(jax.random.key(1), (2, 84 * 84 + 2), 0, 256).astype(jnp.uint8)
     obs = obs.at[:, -2:].set(jnp.array([[0, 1], [1, 0]], jnp.uint8))  # (holding, reward) per image
+    params = jax.tree.map(lambda x: x + 0.01 * jax.random.normal(jax.random.key(2), x.shape), params)  # nonzero biases
     out = NatureCNN().apply({"params": params}, obs)
     assert out.shape == (2, 128) and not np.allclose(out[0], out[1])
-    # The first layer equals a plain convolution of the built 84x84x3 tensor.
-    depth = obs[:, :84 * 84].reshape(2, 84, 84, 1) / 255.0
-    planes = jnp.broadcast_to(obs[:, None, None, -2:].astype(jnp.float32), (2, 84, 84, 2))
-    tensor = jnp.concatenate([depth, planes], axis=-1)
-    want = jax.lax.conv_general_dilated(tensor, params["first_kernel"], (4, 4), "VALID",
-                                        dimension_numbers=("NHWC", "HWIO", "NHWC")) + params["first_bias"]
-    first = jax.nn.relu(want)
-    conv1 = nn_conv_apply(params, first)
-    np.testing.assert_allclose(NatureCNN().apply({"params": params}, obs), conv1, rtol=1e-4, atol=1e-5)
-
-
-def nn_conv_apply(params, first):
-    """The rest of the Nature CNN (layers 2, 3 and the dense) on a first layer's output."""
-    import flax.linen as nn
-
-    x = jax.nn.relu(nn.Conv(64, (4, 4), strides=(2, 2), padding="VALID").apply({"params": params["Conv_0"]}, first))
-    x = jax.nn.relu(nn.Conv(64, (3, 3), padding="VALID").apply({"params": params["Conv_1"]}, x))
-    return jax.nn.relu(nn.Dense(128).apply({"params": params["Dense_0"]}, x.reshape(2, -1)))
+    # Flag planes folded into the first layer, im2col convolutions: the plain form's numbers.
+    np.testing.assert_allclose(out, _NatureReference().apply({"params": params}, obs), rtol=1e-4, atol=1e-5)
+    loss = lambda module: jax.grad(lambda q: jnp.sum(jnp.tanh(module.apply({"params": q}, obs))))(params)
+    chex.assert_trees_all_close(loss(NatureCNN()), loss(_NatureReference()), rtol=1e-3, atol=1e-5)
 
 
 def test_block_picking_buffer_of_1e5_transitions_fits_in_a_gigabyte():
