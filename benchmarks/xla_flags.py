@@ -21,18 +21,10 @@ VARIANTS = {
 }
 
 CHILD = """
-import sys, time, jax
-from throughput import make_update
-update = make_update(160, 4, seeds=int(sys.argv[1]))
-for _ in range(2):
-    jax.block_until_ready(update())
-times = []
-for _ in range(7):
-    start = time.perf_counter()
-    jax.block_until_ready(update())
-    times.append(time.perf_counter() - start)
-times.sort()
-print(f"RESULT {times[0] * 1e3:.0f} {times[len(times) // 2] * 1e3:.0f}")
+import sys
+from throughput import make_update, timed_interleaved
+fastest, median = timed_interleaved({"update": make_update(160, 4, seeds=int(sys.argv[1]))}, repeats=7)["update"]
+print(f"RESULT {fastest * 1e3:.0f} {median * 1e3:.0f}")
 """
 
 

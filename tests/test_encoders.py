@@ -25,6 +25,11 @@ def test_cnn_layers_chain_as_documented():
     assert out.shape == (5, 64)
 
 
+def _parameter_gradient(module, params, obs):
+    """The gradient of a smooth function of the features, to compare two forms' backward passes."""
+    return jax.grad(lambda q: jnp.sum(jnp.tanh(module.apply({"params": q}, obs))))(params)
+
+
 class _ConvReference(nn.Module):
     """The table-3 chain written with flax's nn.Conv, the independent form of MinigridCNN."""
 
@@ -47,8 +52,8 @@ def test_the_im2col_convolutions_equal_nn_conv_in_init_output_and_gradient():
     params = jax.tree.map(lambda x: x + 0.1 * jax.random.normal(jax.random.key(2), x.shape), ours)  # nonzero biases
     np.testing.assert_allclose(MinigridCNN().apply({"params": params}, views),
                                _ConvReference().apply({"params": params}, views), rtol=1e-5, atol=1e-6)
-    loss = lambda module: jax.grad(lambda q: jnp.sum(jnp.tanh(module.apply({"params": q}, views))))(params)
-    chex.assert_trees_all_close(loss(MinigridCNN()), loss(_ConvReference()), rtol=1e-4, atol=1e-6)
+    chex.assert_trees_all_close(_parameter_gradient(MinigridCNN(), params, views),
+                                _parameter_gradient(_ConvReference(), params, views), rtol=1e-4, atol=1e-6)
 
 
 def test_networks_act_on_uint8_views():
@@ -121,8 +126,8 @@ def test_nature_cnn_builds_the_84x84x3_tensor_inside_and_gives_128_features():
     assert out.shape == (2, 128) and not np.allclose(out[0], out[1])
     # Flag planes folded into the first layer, im2col convolutions: the plain form's numbers.
     np.testing.assert_allclose(out, _NatureReference().apply({"params": params}, obs), rtol=1e-4, atol=1e-5)
-    loss = lambda module: jax.grad(lambda q: jnp.sum(jnp.tanh(module.apply({"params": q}, obs))))(params)
-    chex.assert_trees_all_close(loss(NatureCNN()), loss(_NatureReference()), rtol=1e-3, atol=1e-5)
+    chex.assert_trees_all_close(_parameter_gradient(NatureCNN(), params, obs),
+                                _parameter_gradient(_NatureReference(), params, obs), rtol=1e-3, atol=1e-5)
 
 
 def test_block_picking_buffer_of_1e5_transitions_fits_in_a_gigabyte():
