@@ -102,7 +102,7 @@ def _sweep(cfg, seeds, out: Path, show_progress: bool, start_eval: int = 0, stat
     import jax
 
     import cosil_jax as cj
-    from cosil_jax import launch
+    from cosil_jax import launch, programs
     from cosil_jax.reporting import RunReporter, TrainingDiverged, TrainingInterrupted
     from cosil_jax.train import Reporter, run_shape
 
@@ -126,9 +126,10 @@ def _sweep(cfg, seeds, out: Path, show_progress: bool, start_eval: int = 0, stat
     else:  # every callback runs on process 0 (launch.is_writer); the program must match its
         reporter = None
         callbacks = Reporter(progress=lambda *a: None, evaluation=lambda *a: None, progress_every=progress_every)
-    train = cj.make_train(cfg, callbacks, start_eval=start_eval)
+    session = programs.train_program(cfg, callbacks, lay, start_eval)
     if reporter is None:
-        launch.run(train, lay, keys, states, hyper, run_ids)
+        with session as run:
+            run(keys, states, hyper, run_ids)
         return 0, None
 
     def request_stop(signum, frame):
@@ -138,7 +139,8 @@ def _sweep(cfg, seeds, out: Path, show_progress: bool, start_eval: int = 0, stat
 
     previous = signal.signal(signal.SIGINT, request_stop)
     try:
-        _run_interruptibly(lambda: jax.block_until_ready(launch.run(train, lay, keys, states, hyper, run_ids)))
+        with session as run:
+            _run_interruptibly(lambda: jax.block_until_ready(run(keys, states, hyper, run_ids)))
     except BaseException as error:
         reporter.close()
         if reporter.error is not None:

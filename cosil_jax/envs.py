@@ -33,6 +33,14 @@ def registered_envs() -> list[str]:
     return sorted(_REGISTRY)
 
 
+def is_builtin_in_xla(name: str) -> bool:
+    """True for a domain of this package written in JAX (envs_mjx, envs_jax), which runs
+    wholly inside XLA; False for the host domains (envs_py, stepped through
+    cosil_jax/bridge.py) and for envs added or replaced by register_env."""
+    entry = _REGISTRY.get(name)
+    return isinstance(entry, str) and entry.startswith(("envs_mjx.", "envs_jax."))
+
+
 def register_env(name: str, factory: Callable) -> None:
     """Makes make_env(name, **kwargs) call factory(**kwargs), e.g. an adapted gymnax env."""
     if not callable(factory):

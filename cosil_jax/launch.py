@@ -65,33 +65,40 @@ def _pad(tree, extra: int):
     return jax.tree.map(lambda x: np.concatenate([x, np.repeat(x[-1:], extra, axis=0)]), tree)
 
 
-def run(train, lay: Layout, keys, states=None, hyper=None, run_ids=None):
+def program(train, lay: Layout):
     """jit(vmap(train)) over the runs (or jit(train) for one run on one device), laid out
-    per `lay`. keys [N, 2]; states, hyper and run_ids: per-run pytrees with a leading N
-    axis, or None. Returns the per-run outputs of the N real runs, or None in a multi-host
-    run (each process holds only its devices' runs; the reporter on process 0 has
-    recorded them all)."""
+    per `lay`, as run(keys, states=None, hyper=None, run_ids=None): keys [N, 2]; states,
+    hyper and run_ids per-run pytrees with a leading N axis, or None. run returns the
+    per-run outputs of the N real runs, or None in a multi-host run (each process holds
+    only its devices' runs; the reporter on process 0 has recorded them all). The same
+    program called again with inputs of the same shapes reuses its compile."""
     if lay.mesh is None:
         if lay.num_runs == 1:
+            one = jax.jit(train)
             take = (lambda t: None if t is None else jax.tree.map(lambda x: x[0], t))
-            return jax.jit(train)(keys[0], take(states), take(hyper), take(run_ids))
-        return jax.jit(jax.vmap(train))(keys, states, hyper, run_ids)
-    extra = lay.padded - lay.num_runs
-    keys = np.asarray(keys)
-    if extra:
-        # Unused keys (never a real run's), and run ids that name no run.
-        pad_keys = np.stack([np.asarray(jax.random.PRNGKey(2**31 - 1 - j)) for j in range(extra)])
-        keys = np.concatenate([keys, pad_keys])
-        states, hyper = _pad(states, extra), _pad(hyper, extra)
-        if run_ids is not None:
-            run_ids = np.concatenate([np.asarray(run_ids), -1 - np.arange(extra, dtype=np.int32)])
+            return lambda keys, states=None, hyper=None, run_ids=None: one(
+                keys[0], take(states), take(hyper), take(run_ids))
+        return jax.jit(jax.vmap(train))
     sharding = jax.sharding.NamedSharding(lay.mesh, jax.sharding.PartitionSpec(AXIS))
+    sharded = jax.jit(jax.vmap(train), in_shardings=sharding, out_shardings=sharding)
+    extra = lay.padded - lay.num_runs
     place = (lambda t: None if t is None else jax.tree.map(lambda x: _global(np.asarray(x), sharding), t))
-    out = jax.jit(jax.vmap(train), in_shardings=sharding, out_shardings=sharding)(
-        place(keys), place(states), place(hyper), place(run_ids))
-    if jax.process_count() > 1:
-        return None  # each process holds only its devices' runs; the reporter has written all
-    return jax.tree.map(lambda x: x[: lay.num_runs], out)
+
+    def run(keys, states=None, hyper=None, run_ids=None):
+        keys = np.asarray(keys)
+        if extra:
+            # Unused keys (never a real run's), and run ids that name no run.
+            pad_keys = np.stack([np.asarray(jax.random.PRNGKey(2**31 - 1 - j)) for j in range(extra)])
+            keys = np.concatenate([keys, pad_keys])
+            states, hyper = _pad(states, extra), _pad(hyper, extra)
+            if run_ids is not None:
+                run_ids = np.concatenate([np.asarray(run_ids), -1 - np.arange(extra, dtype=np.int32)])
+        out = sharded(place(keys), place(states), place(hyper), place(run_ids))
+        if jax.process_count() > 1:
+            return None  # each process holds only its devices' runs; the reporter has written all
+        return jax.tree.map(lambda x: x[: lay.num_runs], out)
+
+    return run
 
 
 def _global(host: np.ndarray, sharding) -> jax.Array:

@@ -87,6 +87,72 @@ def test_train_interrupt_then_eval(tmp_path, monkeypatch, capsys):
     assert checkpoint.latest_step(out / "seed_0" / "checkpoints") == 480
 
 
+def test_a_second_run_of_the_same_program_reuses_its_compile(tmp_path, monkeypatch):
+    # The run above (Ctrl-C in its first evaluation) has left this program compiled.
+    import cosil_jax as cj
+
+    args = ["train", "configs/car_flag/cosil.yaml", "--no-progress", *SETS]
+    assert cli.main([*args, "--out", str(tmp_path / "a")]) == 0
+    built = []
+    make_train = cj.make_train
+    monkeypatch.setattr(cj, "make_train", lambda *a, **k: built.append(a) or make_train(*a, **k))
+    assert cli.main([*args, "--out", str(tmp_path / "b")]) == 0
+    assert built == []  # neither traced nor compiled again
+    # The kept program's callbacks reached the second run's reporter, with the same numbers.
+    a, b = (_rows(tmp_path / run / "seed_0" / "metrics.csv") for run in "ab")
+    assert len(a) == len(b) == 2
+    for row_a, row_b in zip(a, b):
+        assert {k: v for k, v in row_a.items() if k != "wall_seconds"} == {
+            k: v for k, v in row_b.items() if k != "wall_seconds"}
+    assert checkpoint.latest_step(tmp_path / "b" / "seed_0" / "checkpoints") == 640
+
+
+def test_only_programs_that_the_config_determines_are_kept(tmp_path):
+    import cosil_jax as cj
+    from cosil_jax import launch, programs
+
+    cfg = cj.load_config("configs/car_flag/cosil.yaml", TINY)
+    one = launch.layout(1)
+    key = programs._key(cfg, 0, 1, one)
+    assert key is not None
+    # Another setting, start, progress period or run count: another program.
+    other = cj.load_config("configs/car_flag/cosil.yaml", dict(TINY, **{"train.batch_size": 8}))
+    assert len({key, programs._key(other, 0, 1, one), programs._key(cfg, 1, 1, one), programs._key(cfg, 0, 2, one),
+                programs._key(cfg, 0, 1, launch.layout(2))}) == 5
+    # A host env's instances live in its program; a registered factory can change.
+    assert programs._key(cj.load_config("configs/lunarlander_p/cosil.yaml"), 0, 1, one) is None
+    cj.envs.register_env("car_flag_copy", lambda: cj.make_env("car_flag"))
+    try:
+        copy = cj.load_config("configs/car_flag/cosil.yaml", dict(TINY, **{"env.name": "car_flag_copy"}))
+        assert programs._key(copy, 0, 1, one) is None
+    finally:
+        cj.envs._REGISTRY.pop("car_flag_copy")
+
+
+def test_a_program_left_running_by_a_second_ctrl_c_is_not_used_again():
+    from cosil_jax import programs
+    from cosil_jax.train import Reporter
+
+    forwarder = programs.Forwarder(progress_every=1)
+    forwarder.busy.acquire()
+    programs._kept[("test",)] = ("run", forwarder)
+    closed = Reporter(progress=None, evaluation=None, progress_every=1)
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            with programs._Session("run", closed, ("test",), forwarder):
+                raise KeyboardInterrupt
+        # Dropped, still busy, and its callbacks still reach the closed run's reporter.
+        assert ("test",) not in programs._kept and forwarder.target is closed and forwarder.busy.locked()
+        programs._kept[("test",)] = ("run", forwarder)
+        forwarder.busy.release()
+        forwarder.busy.acquire()
+        with programs._Session("run", closed, ("test",), forwarder):
+            pass  # a normal end frees it for the next run
+        assert programs._kept[("test",)][1] is forwarder and forwarder.target is None and not forwarder.busy.locked()
+    finally:
+        programs._kept.pop(("test",), None)
+
+
 def test_nan_metrics_stop_training_and_keep_the_last_checkpoint(tmp_path, tiny_state):
     key = jax.random.PRNGKey(0)
     reporter = RunReporter(tmp_path, [key], [0], total_env_steps=100, progress_every=1, show_progress=False)
