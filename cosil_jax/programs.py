@@ -107,8 +107,3 @@ def train_program(cfg: Config, reporter: Reporter, lay: launch.Layout, start_eva
             _kept.popitem(last=False)
     return _Session(run, reporter, key, forwarder)
 
-
-def clear() -> None:
-    """Drops every kept program (their executables' memory is freed with them)."""
-    with _lock:
-        _kept.clear()
