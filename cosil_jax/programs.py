@@ -2,10 +2,11 @@
 
 Tracing and compiling a run's train takes a CPU tens of seconds to minutes, often more
 than a short run itself, and one process often runs the same program again: a notebook
-that calls `cosil train` twice, an interrupted run resumed in the same session, the test
-suite. XLA binds a program's host callbacks into the executable (and JAX's persistent
-cache skips programs that have any), so a kept program is traced with a Forwarder's
-callbacks, which pass each call on to the reporter of the run in progress.
+that calls `cosil train` twice with one config, a run started again from the beginning,
+the test suite. (A resumed run is another program: it starts at a later evaluation.)
+XLA binds a program's host callbacks into the executable (and JAX's persistent cache
+skips programs that have any), so a kept program is traced with a Forwarder's callbacks,
+which pass each call on to the reporter of the run in progress.
 
 A program is kept only where the config alone determines it: a built-in domain inside
 XLA. A host env's instances (cosil_jax/bridge.py) live in its program, and a registered
