@@ -13,6 +13,9 @@ episodes for every checkpoint. Per seed and checkpoint it prints:
 - after both: success among the episodes that touched both bumps;
 - stay prob: the policy's mean probability of Stay on the bigger bump, before and after
   the smaller was touched (the steps where the expert says Stay);
+- Q early: on the bigger bump before the smaller was touched, the critic's min-twin
+  Q(h, Stay) and its best Q(h, move): what leaving is worth to the critic (BC has no
+  trained critic: its Q columns mean nothing);
 - the training alpha and D that metrics.csv recorded at the same evaluation.
 """
 import argparse
@@ -27,6 +30,7 @@ import cosil_jax as cj
 from cosil_jax import checkpoint
 from cosil_jax.envs import env_from_config
 from cosil_jax.exploration import policy_mode
+from cosil_jax.losses import previous_actions
 from cosil_jax.rollout import initial_actor_state, policy_step
 from cosil_jax.train import networks_for, params_template
 from envs_mjx.bumps_2d import STAY
@@ -36,7 +40,7 @@ def make_probe(cfg, num_episodes: int):
     env = env_from_config(cfg.env)
     networks = networks_for(cfg, env)
 
-    def probe(actor_params, key):
+    def probe(actor_params, critic_params, key):
         state = jax.vmap(env.reset)(jax.random.split(key, num_episodes))
         actor = initial_actor_state(networks, num_episodes)
 
@@ -48,18 +52,23 @@ def make_probe(cfg, num_episodes: int):
                 outs["logits"] = out
                 return policy_mode(networks, out)
 
-            action, actor = policy_step(networks, actor_params, actor, state.obs, choose)
+            obs = state.obs
+            action, actor = policy_step(networks, actor_params, actor, obs, choose)
             info = state.info
             on_big = jnp.all(info["cell"] == info["bumps"][:, 0], axis=-1)  # before this step's action
             small_known = info["touched"][:, 1]
             p_stay = jax.nn.softmax(outs["logits"])[:, STAY]
             state = jax.vmap(env.step)(state, action)
-            record = (alive, on_big, small_known, p_stay, action == STAY, state.info["touched"], state.info["success"])
+            record = (alive, on_big, small_known, p_stay, action == STAY, state.info["touched"], state.info["success"],
+                      obs, action)
             return (state, actor, alive * (1.0 - state.done)), record
 
         init = (state, actor, jnp.ones(num_episodes))
-        _, (alive, on_big, small_known, p_stay, stay, touched, paid) = jax.lax.scan(
+        _, (alive, on_big, small_known, p_stay, stay, touched, paid, obs, actions) = jax.lax.scan(
             step, init, None, length=env.max_episode_steps)
+        # The critic's twin Q over all actions along the same episodes, min over the twins.
+        prev = previous_actions(jax.nn.one_hot(actions, networks.action_size))
+        q = jnp.min(networks.q_all(critic_params, networks.critic_hidden(critic_params, prev, obs)), axis=0)
         live = alive > 0  # [T, N]: the steps each episode took (the env steps on after its end)
         big_touched = jnp.any(live & touched[..., 0], axis=0)
         small_touched = jnp.any(live & touched[..., 1], axis=0)
@@ -89,6 +98,8 @@ def make_probe(cfg, num_episodes: int):
             "after_both": jnp.sum(paid & both) / jnp.maximum(jnp.sum(both), 1),
             "p_stay_early": mean_over(p_stay, early),
             "p_stay_late": mean_over(p_stay, late),
+            "q_stay_early": mean_over(q[..., STAY], early),
+            "q_move_early": mean_over(jnp.max(q[..., :STAY], axis=-1), early),
         }
 
     return jax.jit(probe)
@@ -100,7 +111,8 @@ def main():
     parser.add_argument("--episodes", type=int, default=200)
     parser.add_argument("--steps", type=int, nargs="*", help="only these checkpoints (env steps)")
     args = parser.parse_args()
-    columns = ("success", "big", "small", "both", "early_stay", "stuck", "after_both", "p_stay_early", "p_stay_late")
+    columns = ("success", "big", "small", "both", "early_stay", "stuck", "after_both", "p_stay_early", "p_stay_late",
+               "q_stay_early", "q_move_early")
     for run in map(Path, args.runs):
         cfg = cj.load_config(run / "config.yaml")
         probe, template = make_probe(cfg, args.episodes), params_template(cfg)
@@ -114,7 +126,7 @@ def main():
                 if args.steps and step not in args.steps:
                     continue
                 params = checkpoint.restore(directory, template, step=step)
-                m = {k: float(v) for k, v in probe(params["actor"], jax.random.PRNGKey(0)).items()}
+                m = {k: float(v) for k, v in probe(params["actor"], params["critic"], jax.random.PRNGKey(0)).items()}
                 row = rows.get(float(step), {})
                 train = [f"{float(row[k]):.3f}" if row.get(k) else "-" for k in ("train/alpha", "train/divergence")]
                 print(f"| {seed} | {step} | " + " | ".join(f"{m[c]:.2f}" for c in columns)
