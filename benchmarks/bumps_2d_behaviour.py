@@ -30,7 +30,7 @@ import cosil_jax as cj
 from cosil_jax import checkpoint
 from cosil_jax.envs import env_from_config
 from cosil_jax.exploration import policy_mode
-from cosil_jax.losses import previous_actions
+from cosil_jax.losses import masked_mean, previous_actions
 from cosil_jax.rollout import initial_actor_state, policy_step
 from cosil_jax.train import networks_for, params_template
 from envs_mjx.bumps_2d import STAY
@@ -64,7 +64,7 @@ def make_probe(cfg, num_episodes: int):
             return (state, actor, alive * (1.0 - state.done)), record
 
         init = (state, actor, jnp.ones(num_episodes))
-        _, (alive, on_big, small_known, p_stay, stay, touched, paid, obs, actions) = jax.lax.scan(
+        _, (alive, on_big, small_known, p_stay, stay, touched, paid_now, obs, actions) = jax.lax.scan(
             step, init, None, length=env.max_episode_steps)
         # The critic's twin Q over all actions along the same episodes, min over the twins.
         prev = previous_actions(jax.nn.one_hot(actions, networks.action_size))
@@ -72,7 +72,7 @@ def make_probe(cfg, num_episodes: int):
         live = alive > 0  # [T, N]: the steps each episode took (the env steps on after its end)
         big_touched = jnp.any(live & touched[..., 0], axis=0)
         small_touched = jnp.any(live & touched[..., 1], axis=0)
-        paid = jnp.any(live & (paid > 0), axis=0)
+        paid = jnp.any(live & (paid_now > 0), axis=0)
         early = live & on_big & ~small_known
         late = live & on_big & small_known
         early_stay = jnp.any(early & stay, axis=0)
@@ -85,7 +85,7 @@ def make_probe(cfg, num_episodes: int):
             return jnp.mean(x.astype(jnp.float32))
 
         def mean_over(x, where):
-            return jnp.sum(jnp.where(where, x, 0.0)) / jnp.maximum(jnp.sum(where), 1)
+            return masked_mean(x, where.astype(jnp.float32))
 
         both = big_touched & small_touched
         return {
@@ -95,7 +95,7 @@ def make_probe(cfg, num_episodes: int):
             "both": frac(both),
             "early_stay": frac(early_stay),
             "stuck": frac(stuck),
-            "after_both": jnp.sum(paid & both) / jnp.maximum(jnp.sum(both), 1),
+            "after_both": mean_over(paid.astype(jnp.float32), both),
             "p_stay_early": mean_over(p_stay, early),
             "p_stay_late": mean_over(p_stay, late),
             "q_stay_early": mean_over(q[..., STAY], early),

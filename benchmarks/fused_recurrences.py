@@ -63,7 +63,7 @@ def main():
     grads = {name: jax.jit(jax.grad(f, argnums=(0, 2))) for name, f in forms.items()}
     reference = grads["separate"](w, b, x, h0)
     for name, g in grads.items():
-        dw, dx = g(w, b, x, h0)
+        dw, _ = g(w, b, x, h0)
         # The fused forms differentiate the target's recurrence too; compare the other two.
         err = max(float(jnp.max(jnp.abs(dw[i] - reference[0][i]))) for i in range(K - 1))
         print(f"{name}: max |d kernel - separate's| over the differentiated recurrences {err:.1e}")
