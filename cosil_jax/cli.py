@@ -13,6 +13,9 @@ from pathlib import Path
 
 import yaml
 
+# The exit codes of a run stopped by Ctrl-C (SIGINT) or SIGTERM, 128 + the signal's number.
+INTERRUPTED = (128 + signal.SIGINT, 128 + signal.SIGTERM)
+
 
 def _run_interruptibly(fn):
     """Runs fn in a worker thread and returns its result.
@@ -55,18 +58,28 @@ def _start_run(cfg, num_seeds: int, out: Path, config_source: str, show_progress
     """Trains cfg over num_seeds seeds as one vmapped run recorded in `out` (empty).
 
     Returns (exit code, summary dict or None)."""
-    from cosil_jax import launch
+    from cosil_jax import launch, provenance
     from cosil_jax.resume import RULES, expert_digest_of_run
 
     seeds = [cfg.seed + i for i in range(num_seeds)]
-    record = {"seeds": seeds, "config_source": config_source, "rules": RULES}
+    record = {"seeds": seeds, "config_source": config_source, "rules": RULES, **provenance.describe()}
     digest = expert_digest_of_run(cfg)
     if digest is not None:  # checked when the run is resumed (cosil_jax/resume.py)
         record["expert_sha256"] = digest
-    if launch.is_writer():
-        (out / "config.yaml").write_text(yaml.safe_dump(cfg.to_dict(), sort_keys=False))
-        (out / "run.json").write_text(json.dumps(record, indent=2))
-    return _sweep(cfg, seeds, out, show_progress)
+    with _locked(out):
+        if launch.is_writer():
+            (out / "config.yaml").write_text(yaml.safe_dump(cfg.to_dict(), sort_keys=False))
+            (out / "run.json").write_text(json.dumps(record, indent=2))
+        return _sweep(cfg, seeds, out, show_progress)
+
+
+def _locked(run_dir: Path):
+    """The run directory's lock (cosil_jax/run_lock.py), held by the process that writes it."""
+    import contextlib
+
+    from cosil_jax import launch, run_lock
+
+    return run_lock.held(run_dir) if launch.is_writer() else contextlib.nullcontext()
 
 
 def _resume_run(run_dir: Path, show_progress: bool):
@@ -79,16 +92,18 @@ def _resume_run(run_dir: Path, show_progress: bool):
     if (run_dir / "run.json").is_file() and "grid_point" in json.loads((run_dir / "run.json").read_text()):
         raise cj.ConfigError(f"{run_dir} is one point of a sweep, whose points run as one program: "
                              f"resume the sweep, `cosil resume {run_dir.parent}`")
-    point, trim = resume.plan(run_dir)
-    if launch.is_writer():  # the other processes of a multi-host run only read
-        trim()
-    shape = run_shape(point.cfg, cj.envs.env_spec(point.cfg.env.name).max_episode_steps)
-    print(f"resuming {run_dir}: {point.start_eval} of {shape.num_evals} evaluations done "
-          f"({point.env_steps} env steps per seed)")
-    if point.start_eval == shape.num_evals:  # stopped after its last evaluation, before the summary
-        return 0, _finish(run_dir, point.seeds, point.wall_offset) if launch.is_writer() else None
-    return _sweep(point.cfg, point.seeds, run_dir, show_progress, start_eval=point.start_eval,
-                  states=point.states, wall_offset=point.wall_offset, resumed_at_steps=point.env_steps)
+    resume.require_run_dir(run_dir)
+    with _locked(run_dir):
+        point, trim = resume.plan(run_dir)
+        if launch.is_writer():  # the other processes of a multi-host run only read
+            trim()
+        shape = run_shape(point.cfg, cj.envs.env_spec(point.cfg.env.name).max_episode_steps)
+        print(f"resuming {run_dir}: {point.start_eval} of {shape.num_evals} evaluations done "
+              f"({point.env_steps} env steps per seed)")
+        if point.start_eval == shape.num_evals:  # stopped after its last evaluation, before the summary
+            return 0, _finish(run_dir, point.seeds, point.wall_offset) if launch.is_writer() else None
+        return _sweep(point.cfg, point.seeds, run_dir, show_progress, start_eval=point.start_eval,
+                      states=point.states, wall_offset=point.wall_offset, resumed_at_steps=point.env_steps)
 
 
 def _sweep(cfg, seeds, out: Path, show_progress: bool, start_eval: int = 0, states=None,
@@ -132,12 +147,17 @@ def _sweep(cfg, seeds, out: Path, show_progress: bool, start_eval: int = 0, stat
             run(keys, states, hyper, run_ids)
         return 0, None
 
+    # SIGTERM (kill, a batch system's time limit) stops the run as Ctrl-C does: the last
+    # evaluation's states are saved and `cosil resume` continues it.
+    stopped_by = []
+
     def request_stop(signum, frame):
         if reporter.stop_requested:  # a second Ctrl-C: stop waiting for the next callback
             raise KeyboardInterrupt
+        stopped_by.append(signum)
         reporter.stop_requested = True
 
-    previous = signal.signal(signal.SIGINT, request_stop)
+    previous = {signum: signal.signal(signum, request_stop) for signum in (signal.SIGINT, signal.SIGTERM)}
     try:
         with session as run:
             _run_interruptibly(lambda: jax.block_until_ready(run(keys, states, hyper, run_ids)))
@@ -150,12 +170,19 @@ def _sweep(cfg, seeds, out: Path, show_progress: bool, start_eval: int = 0, stat
             return 1, None
         if reporter.stop_requested or isinstance(error, (TrainingInterrupted, KeyboardInterrupt)):
             steps = reporter.last_checkpoint
-            print(f"\ninterrupted; last checkpoints (env steps per seed): {steps} in {out}; "
+            cause = signal.Signals(stopped_by[0]).name if stopped_by else "SIGINT"
+            print(f"\ninterrupted ({cause}); last checkpoints (env steps per seed): {steps} in {out}; "
                   f"`cosil resume {out}` continues the run", file=sys.stderr)
-            return 130, None
+            return 128 + (stopped_by[0] if stopped_by else signal.SIGINT), None
+        cause = _callback_error(error)
+        if cause is not None:  # a host env (or another callback) raised: the checkpoints stand
+            print(f"error: the run stopped: {cause}\nits last checkpoints (env steps per seed): "
+                  f"{reporter.last_checkpoint} in {out}; `cosil resume {out}` continues it", file=sys.stderr)
+            return 1, None
         raise
     finally:
-        signal.signal(signal.SIGINT, previous)
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
     reporter.close()
     if reporter.error is not None:  # the last checkpoints failed to save
         print(f"error: {reporter.error}", file=sys.stderr)
@@ -164,12 +191,32 @@ def _sweep(cfg, seeds, out: Path, show_progress: bool, start_eval: int = 0, stat
     return 0, ({"wall_seconds": wall} if hyper is not None else _finish(out, seeds, wall))
 
 
+def _callback_error(error: BaseException):
+    """The exception a host callback raised (a host env's worker that died, say), as its
+    last line, from the runtime error XLA raises in its place; None for anything else."""
+    import re
+
+    import jax
+
+    if not isinstance(error, jax.errors.JaxRuntimeError) or "CpuCallback error" not in str(error):
+        return None
+    lines = re.findall(r"^[A-Za-z_][\w.]*(?:Error|Exception): .*$", str(error), re.MULTILINE)
+    return lines[-1] if lines else None
+
+
 def _record_layout(run_dir: Path, lay) -> None:
-    """run.json records the devices and mesh the run (or its last resumed part) ran on."""
+    """run.json records the devices and mesh the run (or its last resumed part) ran on,
+    and a resumed part that runs on other package versions or another machine than the
+    run started on (_start_run) adds them to "resumed_on": they change the numbers."""
+    from cosil_jax import provenance
+
     path = run_dir / "run.json"
     if path.is_file():
         record = json.loads(path.read_text())
         record["layout"] = lay.describe()
+        now = provenance.describe()  # a run written before run.json kept them has none of its own
+        if {k: record.get(k) for k in now} != now and now not in record.get("resumed_on", []):
+            record.setdefault("resumed_on", []).append(now)
         path.write_text(json.dumps(record, indent=2))
 
 
@@ -265,18 +312,19 @@ def _train_expert(args) -> int:
     code = _continue_or_start(run_dir, status, cfg, 1, str(args.config), show_progress=not args.no_progress)
     directory = run_dir / f"seed_{cfg.seed}" / "checkpoints"
     step = checkpoint.latest_step(directory)
-    if code != 0 and (code != 130 or step is None):
+    interrupted = code in INTERRUPTED
+    if code != 0 and (not interrupted or step is None):
         return code
     # Ctrl-C keeps what was learned: the last evaluation's checkpoint becomes the expert,
     # and the run keeps its resume states, so that the same command can continue it.
-    if code == 130:
+    if interrupted:
         print(f"the expert is the policy at {step} env steps; the same command continues the training",
               file=sys.stderr)
     params = checkpoint.restore(directory, params_template(cfg))
     expert_dir = save_expert(out / "expert", cfg, params["actor"], step)
     result = make_evaluate(cfg, args.episodes)(params, jax.random.PRNGKey(args.eval_seed))
     report = {"env_steps": step, "episodes": args.episodes, "mean_return": result["return"],
-              "success": result["success"], "config_source": str(args.config), "interrupted": code == 130,
+              "success": result["success"], "config_source": str(args.config), "interrupted": interrupted,
               "sha256": expert_digest(expert_dir)}  # what the runs that load it record in run.json
     (out / "expert.json").write_text(json.dumps(report, indent=2))
     print(f"expert saved in {expert_dir}: mean return {result['return']:.1f} over {args.episodes} episodes "
@@ -367,8 +415,7 @@ def _compare(args) -> int:
 def _grid_sweep(args) -> int:
     """cosil sweep: every grid point x seed as one vmapped, sharded program (one compile)."""
     import cosil_jax as cj
-    from cosil_jax import grid as grid_lib, launch
-    from cosil_jax.resume import RULES, expert_digest_of_run
+    from cosil_jax import grid as grid_lib
 
     _init_launch(args)
     _check_seeds(args.seeds)
@@ -384,10 +431,20 @@ def _grid_sweep(args) -> int:
     if len(set(names)) < len(names):
         raise cj.ConfigError(f"two grid points share a name (values closer than 10 digits): {names}")
     out = _new_run_dir(Path(args.out or f"runs/sweep_{base.env.name}_{base.algo.name}_{time.strftime('%Y%m%d-%H%M%S')}"))
+    with _locked(out):
+        return _start_grid(args, base, grid, points, configs, names, overrides, out)
+
+
+def _start_grid(args, base, grid, points, configs, names, overrides, out: Path) -> int:
+    """Writes the sweep's directories and runs it (_grid_sweep has checked every point)."""
+    from cosil_jax import launch, provenance
+    from cosil_jax.resume import RULES, expert_digest_of_run
+
     seeds = [base.seed + i for i in range(args.seeds)]
     for point, cfg, name in zip(points, configs, names):
         point_dir = out / name
-        record = {"seeds": seeds, "config_source": str(args.config), "rules": RULES, "grid_point": point}
+        record = {"seeds": seeds, "config_source": str(args.config), "rules": RULES, "grid_point": point,
+                  **provenance.describe()}
         digest = expert_digest_of_run(cfg)
         if digest is not None:
             record["expert_sha256"] = digest
@@ -430,6 +487,11 @@ def _sweep_runs(out: Path):
 
 def _resume_sweep(out: Path, show_progress: bool) -> int:
     """Continues an interrupted sweep from the last evaluation that every run saved."""
+    with _locked(out):
+        return _continue_sweep(out, show_progress)
+
+
+def _continue_sweep(out: Path, show_progress: bool) -> int:
     import cosil_jax as cj
     import jax
     import numpy as np
@@ -530,11 +592,12 @@ def _eval(args) -> int:
     evaluate = make_evaluate(cfg, args.episodes)  # one compile for all seeds
     for seed in seeds:
         directory = run_dir / f"seed_{seed}" / "checkpoints"
-        step = checkpoint.latest_step(directory)
-        if step is None:
+        if checkpoint.latest_step(directory) is None:
             print(f"seed {seed}: no checkpoint")
             continue
-        params = checkpoint.restore(directory, template)
+        step, params, damaged = checkpoint.restore_latest_good(directory, template)
+        for error in damaged:
+            print(f"seed {seed}: {error}; evaluating the checkpoint before it", file=sys.stderr)
         result = evaluate(params, jax.random.PRNGKey(args.eval_seed))
         print(f"seed {seed} (checkpoint at {step} env steps): success {result['success']:.3f} "
               f"return {result['return']:.3f} over {args.episodes} episodes")

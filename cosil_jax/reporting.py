@@ -46,8 +46,8 @@ class TrainingDiverged(FloatingPointError):
 
 
 class CheckpointFailed(OSError):
-    """Writing a checkpoint failed (disk full, permissions): training stops rather than
-    going on without them."""
+    """Writing a checkpoint or a metrics row failed (disk full, permissions): training
+    stops rather than going on without them."""
 
 
 class _DeliberateStops(logging.Filter):
@@ -116,12 +116,19 @@ class RunReporter:
 
     # -- callbacks (run on XLA's callback thread) --------------------------------------
 
-    def _progress(self, key, env_steps) -> None:
+    def _progress(self, key, env_steps, nonfinite: Sequence[str] = ()) -> None:
         if self.stop_requested or self.closed:
             raise TrainingInterrupted("training interrupted")
         i = self._index.get(_seed_key(key))
         if i is None:  # padding
             return
+        if nonfinite:
+            self.error = TrainingDiverged(
+                f"{self._label(i)}: {', '.join(f'train/{name}' for name in nonfinite)} became NaN or infinite in "
+                f"an update before env step {int(env_steps)} (after the previous progress report); training stopped "
+                f"there, and the last finite checkpoint is kept in {self.seed_dir(i)}"
+            )
+            raise self.error
         self._steps[i] = int(env_steps)
         self._bar.update(min(self._steps) - self._bar.n)
 
@@ -141,7 +148,12 @@ class RunReporter:
                 f"{int(row['env_steps'])}; the last finite checkpoint is kept in {self.seed_dir(i)}"
             )
             raise self.error
-        self._write_row(i, row)
+        try:
+            self._write_row(i, row)
+        except OSError as error:  # a full disk, say: stop, as for a checkpoint that cannot be written
+            self.error = CheckpointFailed(f"{self._label(i)}: writing the metrics of env step {int(row['env_steps'])} "
+                                          f"in {self.seed_dir(i)} failed: {error}")
+            raise self.error from None
         self._queue.put((i, int(row["env_steps"]), int(eval_index), state))
         self._success[i] = row["eval/success"]
         self._steps[i] = int(row["env_steps"])

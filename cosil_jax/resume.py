@@ -12,6 +12,7 @@ Layer: tools.
 import csv
 import json
 import os
+import sys
 from pathlib import Path
 from typing import Any, NamedTuple, Optional
 
@@ -109,14 +110,31 @@ def saved_evaluations(run_dir: Path) -> set:
     return set.intersection(*[set(checkpoint.all_steps(Path(run_dir) / f"seed_{s}" / "resume")) for s in seeds])
 
 
+def _read_point(seed_dirs, template, k: int):
+    """Every seed's TrainState after evaluation k and its metrics rows up to k."""
+    states, tables = [], []
+    for seed_dir in seed_dirs:
+        fieldnames, rows = _read_rows(seed_dir / "metrics.csv")
+        if len(rows) <= k:
+            raise ConfigError(f"{seed_dir / 'metrics.csv'} has {len(rows)} rows, but its training state was "
+                              f"saved after evaluation {k + 1}; the run directory is damaged")
+        states.append(checkpoint.restore(seed_dir / "resume", template, step=k))
+        tables.append((fieldnames, rows[: k + 1]))
+    return states, tables
+
+
+def require_run_dir(run_dir: Path) -> None:
+    if not (Path(run_dir) / "config.yaml").is_file() or not (Path(run_dir) / "run.json").is_file():
+        raise ConfigError(f"{run_dir} is not a run directory (it lacks config.yaml or run.json)")
+
+
 def plan(run_dir: Path, at: Optional[int] = None):
     """(ResumePoint, trim): the point to continue run_dir from, after evaluation `at`
     (default: the last one every seed saved), and the function that removes what was
     written past it. Nothing is changed until trim() is called, so that a grid of run
     directories (cosil sweep) is checked whole before any of it is trimmed."""
     run_dir = Path(run_dir)
-    if not (run_dir / "config.yaml").is_file() or not (run_dir / "run.json").is_file():
-        raise ConfigError(f"{run_dir} is not a run directory (it lacks config.yaml or run.json)")
+    require_run_dir(run_dir)
     if (run_dir / "summary.json").is_file():
         raise ConfigError(f"{run_dir} holds a finished run; there is nothing to resume")
     if (run_dir / "diverged.txt").is_file():
@@ -133,24 +151,28 @@ def plan(run_dir: Path, at: Optional[int] = None):
         raise ConfigError(f"{run_dir} has no training state that all seeds saved (one is saved after each "
                           f"evaluation; saved evaluations per seed: {[sorted(s) for s in saved]}); remove "
                           f"{run_dir} to train it anew")
-    k = max(common) if at is None else at
-    if k not in common:
-        raise ConfigError(f"{run_dir}: no training state of evaluation {k + 1} for every seed "
+    if at is not None and at not in common:
+        raise ConfigError(f"{run_dir}: no training state of evaluation {at + 1} for every seed "
                           f"(saved by all: {sorted(e + 1 for e in common)})")
     template = train_state_template(cfg)
-    # Everything is read and checked before anything is trimmed: a failed resume changes nothing.
-    states, tables = [], []
-    for seed_dir in seed_dirs:
-        fieldnames, rows = _read_rows(seed_dir / "metrics.csv")
-        if len(rows) <= k:
-            raise ConfigError(f"{seed_dir / 'metrics.csv'} has {len(rows)} rows, but its training state was "
-                              f"saved after evaluation {k + 1}; the run directory is damaged")
-        states.append(checkpoint.restore(seed_dir / "resume", template, step=k))
-        tables.append((fieldnames, rows[: k + 1]))
+    # Everything is read and checked before anything is trimmed: a failed resume changes
+    # nothing. A damaged state (cosil_jax/checkpoint.py) is passed over for the one before.
+    candidates = [at] if at is not None else sorted(common, reverse=True)
+    for k in candidates:
+        try:
+            states, tables = _read_point(seed_dirs, template, k)
+            break
+        except checkpoint.CorruptCheckpoint as error:
+            if k == candidates[-1]:
+                raise ConfigError(f"{run_dir} cannot be resumed: {error}, and no earlier training state that "
+                                  "every seed saved is whole") from None
+            print(f"warning: {error}; resuming from the evaluation before it", file=sys.stderr)
 
     def trim():
         for seed_dir, (fieldnames, rows) in zip(seed_dirs, tables):
             _keep_rows(seed_dir / "metrics.csv", fieldnames, rows)
+            for kind in ("checkpoints", "resume"):  # saves a killed process left unfinished
+                checkpoint.remove_unfinished(seed_dir / kind)
             checkpoint.delete_after(seed_dir / "checkpoints", int(float(rows[k]["env_steps"])))
             checkpoint.delete_after(seed_dir / "resume", k)
 

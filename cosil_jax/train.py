@@ -58,7 +58,8 @@ class Reporter(NamedTuple):
     """Host callbacks. Both receive the run's id first, which names the run under vmap:
     its key, unless train was given a run_id."""
 
-    progress: Callable  # (key, env_steps) every `progress_every` iterations
+    progress: Callable  # (key, env_steps, nonfinite) every `progress_every` iterations; nonfinite:
+    # the train metrics (losses) that became NaN or inf since the last call, by name
     evaluation: Callable  # (key, eval_index, metrics dict, TrainState) after each evaluation
     progress_every: int = 1
 
@@ -172,23 +173,35 @@ def make_train(cfg: Config, reporter: Optional[Reporter] = None, start_eval: int
     advance = (on_policy.make_advance(env, networks, cfg, learner) if algorithm.on_policy
                else off_policy_advance)
 
-    def iteration(run_id, hyper, state: TrainState, inputs):
+    def iteration(run_id, hyper, state: TrainState, nonfinite, inputs):
+        """One iteration. nonfinite: a bitmask over the train metrics' sorted names of those
+        that were NaN or inf in an iteration since the last progress report, which carries it
+        to the reporter (that raises): so a run stops within one progress period of the
+        update where a loss diverged, and saves nothing from then on."""
         index, key = inputs
         learner_state, collector, metrics = advance(hyper, state.learner, state.collector, key)
         if reporter is not None:
-            lax.cond(
-                (index + 1) % reporter.progress_every == 0,
-                lambda: jax.debug.callback(reporter.progress, run_id, collector.env_steps),
-                lambda: None,
-            )
-        return TrainState(learner_state, collector), metrics
+            names = sorted(metrics)
+            assert len(names) < 31, names  # one bit each in a non-negative int32
+            for bit, name in enumerate(names):
+                nonfinite = nonfinite | jnp.where(jnp.all(jnp.isfinite(metrics[name])), 0, 1 << bit)
+
+            def report(bits):
+                jax.debug.callback(
+                    lambda rid, steps, b: reporter.progress(rid, steps, [n for i, n in enumerate(names) if int(b) >> i & 1]),
+                    run_id, collector.env_steps, bits)
+                return jnp.zeros_like(bits)
+
+            # The predicate is the same for every vmapped run: a cond, not a select.
+            nonfinite = lax.cond((index + 1) % reporter.progress_every == 0, report, lambda bits: bits, nonfinite)
+        return (TrainState(learner_state, collector), nonfinite), metrics
 
     def eval_period(run_id, hyper, state: TrainState, inputs):
         eval_index, key = inputs
         k_iter, k_eval = jax.random.split(key)
         index = eval_index * shape.iterations_per_eval + jnp.arange(shape.iterations_per_eval)
-        state, metrics = lax.scan(
-            lambda s, x: iteration(run_id, hyper, s, x), state,
+        (state, _), metrics = lax.scan(
+            lambda c, x: iteration(run_id, hyper, *c, x), (state, jnp.int32(0)),
             (index, jax.random.split(k_iter, shape.iterations_per_eval)),
         )
         evaluation = rollout.evaluate_policy(env, networks, state.learner.actor, k_eval, tc.num_eval_episodes)

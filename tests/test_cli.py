@@ -56,6 +56,7 @@ def test_checkpoint_round_trip(tmp_path, tiny_out):
         checkpoint.restore(tmp_path / "layout", added)
 
 
+@pytest.mark.slow
 def test_train_interrupt_then_eval(tmp_path, monkeypatch, capsys):
     # Ctrl-C arrives during the first evaluation: training stops at once, and what was
     # written (config, first metrics row, first checkpoint) stays readable.
@@ -87,6 +88,7 @@ def test_train_interrupt_then_eval(tmp_path, monkeypatch, capsys):
     assert checkpoint.latest_step(out / "seed_0" / "checkpoints") == 480
 
 
+@pytest.mark.slow
 def test_a_second_run_of_the_same_program_reuses_its_compile(tmp_path, monkeypatch):
     # The run above (Ctrl-C in its first evaluation) has left this program compiled.
     import cosil_jax as cj
@@ -252,6 +254,7 @@ def test_bad_config_is_reported_before_anything_is_written(tmp_path, capsys):
     assert not out.exists()
 
 
+@pytest.mark.slow
 def test_real_ctrl_c_stops_a_running_train(tmp_path):
     # SIGINT to the process, as a terminal's Ctrl-C sends it, while the jitted run is busy.
     import os
@@ -274,7 +277,7 @@ def test_real_ctrl_c_stops_a_running_train(tmp_path):
         assert process.wait(timeout=120) == 130
     finally:
         process.kill()
-    assert "interrupted; last checkpoints" in process.stderr.read()
+    assert "interrupted (SIGINT); last checkpoints" in process.stderr.read()
     step = checkpoint.latest_step(out / "seed_0" / "checkpoints")
     assert step is not None and step < 160 * 400
     rows = _rows(out / "seed_0" / "metrics.csv")
