@@ -1,8 +1,38 @@
-"""Shared, compiled-once fixtures: jit compile time dominates the suite on the CPU."""
+"""Shared, compiled-once fixtures: jit compile time dominates the suite on the CPU.
+
+The tests come in two tiers: `python -m pytest -q` runs the fast one (pyproject.toml
+deselects the tests marked slow), `python -m pytest -q -m slow` the slow one (CLI runs end
+to end in their own processes, learning, multi-device, fault injection).
+
+Both xdist workers share one JAX persistent compilation cache for the session, so a
+program that two test files compile (the same config's pure make_train, whatever jit
+wraps it) is compiled once. JAX keeps only programs without host callbacks there, which
+is every pure make_train of an env inside XLA.
+"""
+import os
+import shutil
+import tempfile
+
 import jax
 import pytest
 
 import cosil_jax as cj
+
+CACHE_VARIABLE = "COSIL_TEST_COMPILATION_CACHE"
+
+
+def pytest_configure(config):
+    if not hasattr(config, "workerinput") and CACHE_VARIABLE not in os.environ:
+        # The controller makes the folder; the workers it starts inherit the variable.
+        os.environ[CACHE_VARIABLE] = tempfile.mkdtemp(prefix="cosil-jax-compile-cache-")
+        config._cosil_cache_owner = True
+    jax.config.update("jax_compilation_cache_dir", os.environ[CACHE_VARIABLE])
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
+
+
+def pytest_unconfigure(config):
+    if getattr(config, "_cosil_cache_owner", False):
+        shutil.rmtree(os.environ.pop(CACHE_VARIABLE), ignore_errors=True)
 
 # A run small enough to compile and finish in seconds, with every part of the loop
 # exercised: 2 vmapped envs, warm-up, updates every iteration, 2 evaluations.

@@ -70,6 +70,7 @@ def _upright(s):
     return jnp.clip(jnp.array([3.0 * s[1] + 0.5 * s[3] + 0.3 * s[0] + 0.3 * s[2]]), -1.0, 1.0)
 
 
+@pytest.mark.slow
 def test_brax_adapter_matches_brax_and_adds_the_expert():
     from brax import envs as brax_envs
 
@@ -212,6 +213,7 @@ def test_an_imitating_algorithm_needs_an_expert():
         cj.make_train(cfg)
 
 
+@pytest.mark.slow
 def test_train_expert_saves_a_loadable_markovian_expert(tmp_path, capsys, monkeypatch):
     import json
 

@@ -161,6 +161,7 @@ def test_released_instances_are_reused():
     pool.close()
 
 
+@pytest.mark.slow
 def test_make_train_on_a_host_env_sweeps_seeds_like_single_runs():
     import cosil_jax as cj
     from tests.conftest import TINY

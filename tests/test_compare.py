@@ -26,6 +26,7 @@ def comparison(tmp_path_factory):
     return out
 
 
+@pytest.mark.slow
 def test_table_reports_the_final_evaluation_of_each_algorithm(comparison):
     table = {row["algorithm"]: row for row in _rows(comparison / "comparison.csv")}
     assert list(table) == BASELINES.split(",")
@@ -44,6 +45,7 @@ def test_table_reports_the_final_evaluation_of_each_algorithm(comparison):
     assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 10_000
 
 
+@pytest.mark.slow
 def test_each_algorithm_records_its_own_terms(comparison):
     first, second = _rows(comparison / "bc2sac" / "seed_0" / "metrics.csv")
     # p_BC 0.75 of 320 steps; updates follow each 4-step iteration. The first period's 40
@@ -58,6 +60,7 @@ def test_each_algorithm_records_its_own_terms(comparison):
     assert "train/alpha" not in _rows(comparison / "td3" / "seed_0" / "metrics.csv")[0]
 
 
+@pytest.mark.slow
 def test_finished_algorithms_are_reused_only_for_the_same_config(comparison, capsys):
     before = (comparison / "bc" / "seed_0" / "metrics.csv").read_bytes()
     args = ["compare", "car_flag", "--algos", "bc,td3", "--no-progress", "--out", str(comparison), *SETS,
@@ -71,6 +74,7 @@ def test_finished_algorithms_are_reused_only_for_the_same_config(comparison, cap
     assert (comparison / "bc" / "seed_0" / "metrics.csv").read_bytes() == before
 
 
+@pytest.mark.slow
 def test_an_unfinished_algorithm_without_a_saved_state_is_an_error_not_retrained(comparison, tmp_path, capsys):
     # A run that stopped before saving any training state cannot be continued: an error
     # that says so, and its files stay. (Resuming itself is tested in test_resume.py.)

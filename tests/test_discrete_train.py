@@ -3,6 +3,7 @@ import math
 
 import jax
 import numpy as np
+import pytest
 
 import cosil_jax as cj
 from cosil_jax import exploration, rollout
@@ -37,6 +38,7 @@ def test_collection_stores_one_hot_actions_and_expert_actions():
     np.testing.assert_array_equal(np.argmax(actions, -1) & ~1, c.env_state.info["last_action"] & ~1)
 
 
+@pytest.mark.slow
 def test_discrete_cosil_trains_and_pulls_the_policy_toward_the_expert():
     cfg = cj.load_config("configs/bumps_1d/cosil.yaml", dict(TINY, **{"train.total_env_steps": 640}))
     out = jax.device_get(jax.jit(cj.make_train(cfg))(jax.random.PRNGKey(0)))

@@ -109,6 +109,7 @@ class _NatureReference(nn.Module):
         return nn.relu(nn.Dense(128)(x.reshape(n, -1)))
 
 
+@pytest.mark.slow
 def test_nature_cnn_builds_the_84x84x3_tensor_inside_and_gives_128_features():
     """Table 3's Block-Picking CNN with the Nature-DQN strides: 84 -> 20 -> 9 -> 7, 7x7x64 = 3136."""
     from cosil_jax.encoders import NatureCNN

@@ -43,6 +43,7 @@ def tiny_grid(grid_cfg):
     return jax.device_get(jax.jit(jax.vmap(cj.make_train(grid_cfg)))(keys, None, hyper))
 
 
+@pytest.mark.slow
 def test_a_grid_point_equals_the_standalone_run_bit_for_bit(grid_cfg, tiny_grid):
     # The grid's first point has the config's own Dbar: the same numbers as the plain
     # vmapped run of the same seeds, in which Dbar is a constant of the program.
@@ -60,6 +61,7 @@ def _tiny_sets() -> list:
     return [arg for key, value in GRID_TINY.items() for arg in ("--set", f"{key}={json.dumps(value)}")]
 
 
+@pytest.mark.slow
 def test_an_interrupted_sweep_resumes_to_the_same_numbers(tmp_path, tiny_grid, monkeypatch, capsys):
     from cosil_jax import cli
 
@@ -88,6 +90,7 @@ def _metrics_csv(path: Path) -> dict:
     return {name: np.array([float(row[name]) for row in rows]) for name in rows[0]}
 
 
+@pytest.mark.slow
 def test_cosil_sweep_on_two_devices_pads_and_matches_one_device(tmp_path, tiny_grid):
     # 3 grid points x 1 seed = 3 runs on 2 devices: one padding run, dropped.
     out = tmp_path / "sweep"

@@ -144,6 +144,7 @@ def rollout():
     return cfg, networks, state, jax.device_get(steps)
 
 
+@pytest.mark.slow
 def test_the_training_pass_recomputes_the_collecting_policy(rollout):
     cfg, networks, state, steps = rollout
     assert steps.first[1:].any() and not steps.first[0].all()  # resets inside, and carries from before
@@ -193,6 +194,7 @@ def test_adv_on_refuses_continuous_actions_with_the_reason():
         cj.load_config("configs/car_flag/ppo.yaml", {"algo.num_minibatches": 3})
 
 
+@pytest.mark.slow
 def test_ppo_runs_vmapped_and_one_by_one_alike_and_resumes_where_it_stopped(tmp_path, monkeypatch, capsys):
     sets = [f"--set={k}={v}" for k, v in TINY_PPO.items()]
     common = ["train", "configs/bumps_1d/ppo.yaml", "--no-progress", *sets]

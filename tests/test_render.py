@@ -29,6 +29,7 @@ def test_expert_episode_frames_have_one_shape_and_change(domain):
     assert np.any(frames[0][-render.PANEL:] != frames[1][-render.PANEL:])  # the panel's step and numbers changed
 
 
+@pytest.mark.slow
 def test_policy_episode_and_animation_files(tmp_path):
     cfg = cj.load_config("configs/car_flag/cosil.yaml")
     env = cj.make_env("car_flag")

@@ -34,6 +34,7 @@ def _recorder():
     return Reporter(progress=lambda key, steps: None, evaluation=keep), states
 
 
+@pytest.mark.slow
 def test_train_from_a_saved_state_equals_the_uninterrupted_run():
     cfg = cj.load_config("configs/car_flag/cosil.yaml", THREE_EVALS)
     recorder, states = _recorder()
@@ -55,6 +56,7 @@ def test_train_from_a_saved_state_equals_the_uninterrupted_run():
         cj.make_train(cfg, start_eval=3)
 
 
+@pytest.mark.slow
 def test_a_host_env_resumes_with_fresh_instances_and_the_buffer_kept():
     # LunarLander's Box2D worlds cannot be saved: the resumed run restarts every env, so
     # each running episode is dropped and its slot refilled from a fresh reset.
@@ -81,6 +83,7 @@ def _rows(path):
         return [{k: v for k, v in row.items() if k != "wall_seconds"} for row in csv.DictReader(handle)]
 
 
+@pytest.mark.slow
 def test_cli_resume_after_ctrl_c_equals_an_uninterrupted_run(tmp_path, monkeypatch, capsys):
     sets = [f"--set={k}={v}" for k, v in THREE_EVALS.items()]
     common = ["train", "configs/car_flag/cosil.yaml", "--seeds", "2", "--no-progress", *sets]

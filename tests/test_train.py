@@ -33,6 +33,7 @@ def test_same_key_same_result(tiny_train, tiny_out):
     assert not np.array_equal(other.metrics["train/critic_loss"], tiny_out.metrics["train/critic_loss"])
 
 
+@pytest.mark.slow
 def test_vmapped_seeds_equal_seeds_one_by_one(tiny_cfg, tiny_train, tiny_out):
     keys = jnp.stack([jax.random.PRNGKey(3), jax.random.PRNGKey(5)])
     swept = jax.device_get(jax.jit(jax.vmap(cj.make_train(tiny_cfg)))(keys))
@@ -68,6 +69,7 @@ def _learner_and_batch(buckets, lengths, packs=1, algo="cosil", discrete=False):
     return learner, learner.init(k), batch
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("lengths", [[5, 30], [5, 160]])
 def test_length_buckets_equal_full_padding(lengths):
     full, state, batch = _learner_and_batch(1, lengths)
@@ -82,7 +84,9 @@ def test_length_buckets_equal_full_padding(lengths):
         np.testing.assert_allclose(a, b, rtol=1e-5, atol=1e-6)
 
 
-@pytest.mark.parametrize("algo,discrete", [("cosil", False), ("td3", False), ("advisor", True)])
+@pytest.mark.parametrize("algo,discrete", [
+    ("cosil", False),  # the fast tier's test of cosil_jax/packing.py
+    pytest.param("td3", False, marks=pytest.mark.slow), pytest.param("advisor", True, marks=pytest.mark.slow)])
 def test_packed_rows_equal_full_padding(algo, discrete):
     """Per-step layers on the valid rows only (train.pack_buckets) give the update of
     full padding: lengths 5, 30, 2 fill 6 + 31 + 3 = 40 of the 3 x 161 rows, so the
@@ -114,6 +118,7 @@ def test_valid_rows_and_per_step_by_hand():
     np.testing.assert_array_equal(per_step(lambda v: v + 1, x), x + 1)
 
 
+@pytest.mark.slow
 def test_length_buckets_under_vmap():
     # Two seeds whose batches need different buckets: the sweep runs the larger bucket
     # for both, and each seed's result equals its own unbatched update.
