@@ -1,4 +1,6 @@
 """Config loading: the reference settings, and early errors that name the key."""
+from pathlib import Path
+
 import pytest
 
 import cosil_jax as cj
@@ -75,3 +77,19 @@ def test_transition_batches_need_a_markovian_network():
         cj.load_config("configs/car_flag/sac.yaml", {"train.sample": "steps"})
     cfg = cj.load_config("configs/lunarlander_expert.yaml", {"train.sample": "transitions"})
     assert (cfg.train.sample, cfg.network.rnn) == ("transitions", "none")
+
+
+# The paper's main comparison runs on every domain; TD3 on the continuous ones only.
+COMPARISON = {"cosil", "bc", "dagger", "sac", "bc2sac", "bc_sac", "advisor"}
+CONTINUOUS = {"car_flag", "lunarlander_p", "lunarlander_v", "block_picking"}
+
+
+def test_every_domain_has_a_loadable_config_for_each_algorithm_of_the_comparison():
+    domains = sorted(p.name for p in Path("configs").iterdir() if p.is_dir())
+    assert len(domains) == 8, domains
+    for domain in domains:
+        configs = {p.stem: cj.load_config(p) for p in Path("configs", domain).glob("*.yaml")}
+        wanted = COMPARISON | ({"td3"} if domain in CONTINUOUS else set())
+        assert wanted <= set(configs), (domain, sorted(wanted - set(configs)))
+        for algo, cfg in configs.items():
+            assert cfg.algo.name == algo and cfg.env.name == domain, (domain, algo, cfg.env.name)

@@ -1,0 +1,45 @@
+# BC2SAC: BC for the first p_BC of the env steps (alpha frozen, the critic learns
+# throughout), then SAC. Paper grid (appendix G.2): p_BC in {0.1, 0.2, ..., 0.9}; the
+# reference's default 0.1.
+# The shared settings are those of sac.yaml in this folder:
+# Recurrent SAC (no expert), target entropy -|A|.
+# Block-Picking (SPEC 5) with the reference settings (SPEC 4-5): gamma 0.99, lr 3e-4,
+# alpha lr 1e-3, batch 32 episodes, GRU(128), action embedding FC(4, 16), 0.2 updates
+# per env step, buffer 1e5 transitions, 10 evaluation episodes; 2000 episodes of at most
+# 50 steps (100k env steps). The observation (84x84 height map, holding flag, last
+# reward; uint8) goes through the table-3 CNN (network.obs_encoder: nature_cnn).
+env:
+  name: block_picking
+  kwargs:
+    movable: random  # or alternate (the reference)
+    num_workers: 0
+network:
+  rnn: gru
+  rnn_size: 128
+  obs_embed: 32  # unused by the CNN, which gives 128 features
+  obs_encoder: nature_cnn
+  action_embed: 16  # FC(4, 16), the reference's
+  head_sizes: [128, 128]
+algo:
+  name: bc2sac
+  gamma: 0.99
+  actor_lr: 3.0e-4
+  critic_lr: 3.0e-4
+  alpha_lr: 1.0e-3
+  tau: 0.005
+  p_bc: 0.1
+  init_alpha: 1.0
+  autotune_alpha: true
+  target_entropy: null  # -|A|
+train:
+  total_env_steps: 100000  # 2000 episodes of at most 50 steps
+  num_envs: 1
+  steps_per_iteration: 5  # five env steps per iteration make 0.2 a whole update
+  updates_per_step: 0.2
+  batch_size: 32
+  buffer_size: 100000
+  random_init_episodes: 5
+  eval_every: 5000
+  num_eval_episodes: 10
+  length_buckets: 4
+seed: 0

@@ -1,0 +1,46 @@
+# BC2SAC: BC for the first p_BC of the env steps (alpha frozen, the critic learns
+# throughout), then SAC. Paper grid (appendix G.2): p_BC in {0.1, 0.2, ..., 0.9}; the
+# reference's default 0.1.
+# The shared settings are those of sac.yaml in this folder:
+# SAC-discrete on Minigrid-Crossing (S9N1, as MiniGrid-SimpleCrossingS9N1-v0) with the
+# discrete-domain settings of this project (Bumps-2D's, SPEC 4) but gamma 0.99, lr 3e-4,
+# alpha lr 3.0e-4, target entropy beta log|A| with beta 0.7, batch 32 episodes, GRU(128),
+# one update per env step.
+# gamma 0.99, not Bumps' 0.9: the reward comes 15-30 steps after the look that earns it
+# (0.9^25 = 0.07 would leave little of it). The view goes through the CNN of appendix
+# table 3 (cosil_jax/encoders.py). Budget: 100k env steps (1000 episodes of at most 100).
+env:
+  name: minigrid_crossing
+  kwargs:
+    num_crossings: 1
+network:
+  rnn: gru
+  rnn_size: 128
+  obs_embed: 32  # unused by the CNN, which gives 64 features
+  obs_encoder: minigrid_cnn
+  action_embed: 8
+  head_sizes: [128, 128]
+algo:
+  name: bc2sac
+  gamma: 0.99
+  actor_lr: 3.0e-4
+  critic_lr: 3.0e-4
+  alpha_lr: 3.0e-4
+  tau: 0.005
+  p_bc: 0.1
+  init_alpha: 1.0
+  autotune_alpha: true
+  target_entropy: null  # beta log|A|
+  target_entropy_ratio: 0.7
+train:
+  total_env_steps: 100000
+  num_envs: 1
+  steps_per_iteration: 1
+  updates_per_step: 1.0
+  batch_size: 32
+  buffer_size: 1000000
+  random_init_episodes: 5
+  eval_every: 5000
+  num_eval_episodes: 20
+  length_buckets: 4
+seed: 0
