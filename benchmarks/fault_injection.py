@@ -16,7 +16,6 @@ import json
 import os
 import random
 import signal
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -25,12 +24,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from cosil_jax import checkpoint  # noqa: E402
-from tests.test_faults import CONFIG, SETS, rows  # noqa: E402
-
-
-def cosil(*args) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-m", "cosil_jax.cli", *args], cwd=ROOT,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+from tests.test_faults import CONFIG, SETS, cosil, rows  # noqa: E402
 
 
 def first_checkpoint_then_end(out: Path) -> tuple:

@@ -140,7 +140,8 @@ def _sweep(cfg, seeds, out: Path, show_progress: bool, start_eval: int = 0, stat
         callbacks = reporter.reporter
     else:  # every callback runs on process 0 (launch.is_writer); the program must match its
         reporter = None
-        callbacks = Reporter(progress=lambda *a: None, evaluation=lambda *a: None, progress_every=progress_every)
+        callbacks = Reporter(progress=lambda *a: None, evaluation=lambda *a: None, progress_every=progress_every,
+                             diverged=lambda *a: None)
     session = programs.train_program(cfg, callbacks, lay, start_eval)
     if reporter is None:
         with session as run:

@@ -36,10 +36,15 @@ class Forwarder:
     def __init__(self, progress_every: int):
         self.target: Optional[Reporter] = None
         self.busy = threading.Lock()
-        self.reporter = Reporter(progress=self._progress, evaluation=self._evaluation, progress_every=progress_every)
+        self.reporter = Reporter(progress=self._progress, evaluation=self._evaluation, progress_every=progress_every,
+                                 diverged=self._diverged)
 
     def _progress(self, *args):
         return self.target.progress(*args)
+
+    def _diverged(self, *args):
+        if self.target.diverged is not None:
+            return self.target.diverged(*args)
 
     def _evaluation(self, *args):
         return self.target.evaluation(*args)

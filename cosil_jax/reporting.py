@@ -105,7 +105,8 @@ class RunReporter:
         self._queue: "queue.Queue" = queue.Queue()
         self._thread = threading.Thread(target=self._write_checkpoints, daemon=True)
         self._thread.start()
-        self.reporter = Reporter(progress=self._progress, evaluation=self._evaluation, progress_every=progress_every)
+        self.reporter = Reporter(progress=self._progress, evaluation=self._evaluation, progress_every=progress_every,
+                                 diverged=self._diverged)
 
     def seed_dir(self, i: int) -> Path:
         return self._run_dirs[i] / f"seed_{self.seeds[i]}"
@@ -116,19 +117,22 @@ class RunReporter:
 
     # -- callbacks (run on XLA's callback thread) --------------------------------------
 
-    def _progress(self, key, env_steps, nonfinite: Sequence[str] = ()) -> None:
-        if self.stop_requested or self.closed:
-            raise TrainingInterrupted("training interrupted")
+    def _diverged(self, key, env_steps, nonfinite: Sequence[str]) -> None:
         i = self._index.get(_seed_key(key))
-        if i is None:  # padding
-            return
-        if nonfinite:
+        if i is not None:  # not padding
             self.error = TrainingDiverged(
                 f"{self._label(i)}: {', '.join(f'train/{name}' for name in nonfinite)} became NaN or infinite in "
                 f"an update before env step {int(env_steps)} (after the previous progress report); training stopped "
                 f"there, and the last finite checkpoint is kept in {self.seed_dir(i)}"
             )
             raise self.error
+
+    def _progress(self, key, env_steps) -> None:
+        if self.stop_requested or self.closed:
+            raise TrainingInterrupted("training interrupted")
+        i = self._index.get(_seed_key(key))
+        if i is None:  # padding
+            return
         self._steps[i] = int(env_steps)
         self._bar.update(min(self._steps) - self._bar.n)
 

@@ -58,10 +58,12 @@ class Reporter(NamedTuple):
     """Host callbacks. Both receive the run's id first, which names the run under vmap:
     its key, unless train was given a run_id."""
 
-    progress: Callable  # (key, env_steps, nonfinite) every `progress_every` iterations; nonfinite:
-    # the train metrics (losses) that became NaN or inf since the last call, by name
+    progress: Callable  # (key, env_steps) every `progress_every` iterations
     evaluation: Callable  # (key, eval_index, metrics dict, TrainState) after each evaluation
     progress_every: int = 1
+    # (key, env_steps, names) with the progress call, when train metrics (losses) became NaN
+    # or inf since the previous one: the names of those metrics. None: not watched.
+    diverged: Optional[Callable] = None
 
 
 class RunShape(NamedTuple):
@@ -176,20 +178,24 @@ def make_train(cfg: Config, reporter: Optional[Reporter] = None, start_eval: int
     def iteration(run_id, hyper, state: TrainState, nonfinite, inputs):
         """One iteration. nonfinite: a bitmask over the train metrics' sorted names of those
         that were NaN or inf in an iteration since the last progress report, which carries it
-        to the reporter (that raises): so a run stops within one progress period of the
-        update where a loss diverged, and saves nothing from then on."""
+        to the reporter's `diverged` (which raises, in the CLI's): so a run stops within one
+        progress period of the update where a loss diverged, and saves nothing from then on."""
         index, key = inputs
         learner_state, collector, metrics = advance(hyper, state.learner, state.collector, key)
         if reporter is not None:
             names = sorted(metrics)
-            assert len(names) < 31, names  # one bit each in a non-negative int32
-            for bit, name in enumerate(names):
-                nonfinite = nonfinite | jnp.where(jnp.all(jnp.isfinite(metrics[name])), 0, 1 << bit)
+            if reporter.diverged is not None:
+                assert len(names) < 31, names  # one bit each in a non-negative int32
+                for bit, name in enumerate(names):
+                    nonfinite = nonfinite | jnp.where(jnp.all(jnp.isfinite(metrics[name])), 0, 1 << bit)
+
+            def on_host(rid, steps, bits):
+                if int(bits):
+                    reporter.diverged(rid, steps, [n for i, n in enumerate(names) if int(bits) >> i & 1])
+                reporter.progress(rid, steps)
 
             def report(bits):
-                jax.debug.callback(
-                    lambda rid, steps, b: reporter.progress(rid, steps, [n for i, n in enumerate(names) if int(b) >> i & 1]),
-                    run_id, collector.env_steps, bits)
+                jax.debug.callback(on_host, run_id, collector.env_steps, bits)
                 return jnp.zeros_like(bits)
 
             # The predicate is the same for every vmapped run: a cond, not a select.
