@@ -4,8 +4,8 @@
 
 One uninterrupted run of the tiny Car-Flag config (ten evaluations) is the reference.
 Then, for each of --kills trials: start the same run, kill -9 it at a uniformly random
-time between its first saved checkpoint and the reference's end (so kills land in
-training, in evaluations and in saves alike), note what was on disk (metrics rows, saved
+time in the first 80% of the span from its first saved checkpoint to the reference's
+end (so kills land in training, in evaluations and in saves alike), note what was on disk (metrics rows, saved
 training states, unfinished orbax directories), `cosil resume` it, and compare every
 metrics row with the reference's. A trial survives when the resumed run finishes, keeps
 every row written before the kill, and equals the reference bit for bit. Prints a table
@@ -47,8 +47,10 @@ def trial(out: Path, first: float, end: float, rng: random.Random, reference: li
     process = cosil("train", CONFIG, "--out", str(out), "--no-progress", *SETS)
     while checkpoint.latest_step(out / "seed_0" / "checkpoints") is None and process.poll() is None:
         time.sleep(0.02)
-    # From the first checkpoint on: compile times vary, so the delay counts from there.
-    delay = rng.uniform(0.0, max(0.5, end - first))
+    # From the first checkpoint on (compile times vary, so the delay counts from there), over
+    # the first 80% of what the reference took from there to its end: later kills find a
+    # finished run.
+    delay = rng.uniform(0.0, max(0.5, 0.8 * (end - first)))
     time.sleep(delay)
     killed_at = time.time() - start
     finished_first = process.poll() is not None
