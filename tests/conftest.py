@@ -28,11 +28,42 @@ def pytest_configure(config):
         config._cosil_cache_owner = True
     jax.config.update("jax_compilation_cache_dir", os.environ[CACHE_VARIABLE])
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
+    # The tests' programs are tiny and compiling them is most of the suite's time: XLA's
+    # backend optimisations (LLVM's -O2 and its costly passes) are switched off, which
+    # takes about a fifth off each compile and changes results only by float rounding.
+    # The environment variable carries it into the `cosil` processes that tests start.
+    # A test that is bound by run time rather than compiles turns it back on
+    # (`optimized` below).
+    os.environ["JAX_DISABLE_MOST_OPTIMIZATIONS"] = "1"
+    jax.config.update("jax_disable_most_optimizations", True)
+
+
+@pytest.hookimpl(tryfirst=True)
+def pytest_collection_modifyitems(config, items):
+    """Under `--dist loadgroup` (the slow tier's command), the tests that share a module-scoped
+    fixture (a compiled program, a finished run) run on one worker, so it is built once,
+    and every other test is scheduled on its own, which keeps the two workers equally busy.
+    Under loadfile (the fast tier) the groups are unused. (pytest keeps an item's fixture
+    definitions in the private `_fixtureinfo`; pytest 8 and 9 have it.)"""
+    for item in items:
+        shared = sorted(name for name, defs in item._fixtureinfo.name2fixturedefs.items()
+                        if defs and defs[-1].scope == "module")
+        if shared:
+            item.add_marker(pytest.mark.xdist_group(f"{item.module.__name__}:{'+'.join(shared)}"))
 
 
 def pytest_unconfigure(config):
     if getattr(config, "_cosil_cache_owner", False):
         shutil.rmtree(os.environ.pop(CACHE_VARIABLE), ignore_errors=True)
+
+@pytest.fixture
+def optimized():
+    """XLA's optimisations on for this test (the suite turns them off, above): for a test
+    whose time is the run of its program, not its compile."""
+    jax.config.update("jax_disable_most_optimizations", False)
+    yield
+    jax.config.update("jax_disable_most_optimizations", True)
+
 
 # A run small enough to compile and finish in seconds, with every part of the loop
 # exercised: 2 vmapped envs, warm-up, updates every iteration, 2 evaluations.

@@ -9,7 +9,9 @@ from cosil_jax import cli, compare
 from tests.conftest import TINY
 
 SETS = [f"--set={k}={v}" for k, v in TINY.items()]
-BASELINES = "bc,dagger,bc2sac,bc_sac,advisor,td3"
+# Every baseline, in two comparisons: each is a module fixture of its own, so the slow
+# tier's two workers build them side by side (tests/conftest.py groups by fixture).
+FIRST, SECOND = "bc,dagger,bc2sac", "bc_sac,advisor,td3"
 
 
 def _rows(path):
@@ -17,19 +19,27 @@ def _rows(path):
         return list(csv.DictReader(handle))
 
 
-@pytest.fixture(scope="module")
-def comparison(tmp_path_factory):
+def _compare(tmp_path_factory, algos):
     out = tmp_path_factory.mktemp("compare")
-    code = cli.main(["compare", "car_flag", "--algos", BASELINES, "--seeds", "2", "--no-progress",
+    code = cli.main(["compare", "car_flag", "--algos", algos, "--seeds", "2", "--no-progress",
                      "--out", str(out), *SETS, "--set=algo.p_bc=0.75"])
     assert code == 0
     return out
 
 
-@pytest.mark.slow
-def test_table_reports_the_final_evaluation_of_each_algorithm(comparison):
+@pytest.fixture(scope="module")
+def comparison(tmp_path_factory):
+    return _compare(tmp_path_factory, FIRST)
+
+
+@pytest.fixture(scope="module")
+def second_comparison(tmp_path_factory):
+    return _compare(tmp_path_factory, SECOND)
+
+
+def _assert_table_reports_the_final_evaluations(comparison, algos):
     table = {row["algorithm"]: row for row in _rows(comparison / "comparison.csv")}
-    assert list(table) == BASELINES.split(",")
+    assert list(table) == algos.split(",")
     for algo, row in table.items():
         finals = [float(_rows(comparison / algo / f"seed_{s}" / "metrics.csv")[-1]["eval/success"]) for s in (0, 1)]
         assert int(row["seeds"]) == 2
@@ -46,7 +56,17 @@ def test_table_reports_the_final_evaluation_of_each_algorithm(comparison):
 
 
 @pytest.mark.slow
-def test_each_algorithm_records_its_own_terms(comparison):
+def test_table_reports_the_final_evaluation_of_each_algorithm(comparison):
+    _assert_table_reports_the_final_evaluations(comparison, FIRST)
+
+
+@pytest.mark.slow
+def test_the_other_baselines_table_too(second_comparison):
+    _assert_table_reports_the_final_evaluations(second_comparison, SECOND)
+
+
+@pytest.mark.slow
+def test_bc2sac_and_bc_record_their_own_terms(comparison):
     first, second = _rows(comparison / "bc2sac" / "seed_0" / "metrics.csv")
     # p_BC 0.75 of 320 steps; updates follow each 4-step iteration. The first period's 40
     # iterations all end before 240 steps; in the second, those ending at 164..236 (19 of 40) do.
@@ -54,16 +74,20 @@ def test_each_algorithm_records_its_own_terms(comparison):
     assert float(second["train/imitation_weight"]) == pytest.approx(19 / 40)
     bc = _rows(comparison / "bc" / "seed_0" / "metrics.csv")[0]
     assert "train/critic_loss" not in bc and np.isfinite(float(bc["train/divergence"]))
-    advisor = _rows(comparison / "advisor" / "seed_1" / "metrics.csv")[-1]
+
+
+@pytest.mark.slow
+def test_advisor_and_td3_record_their_own_terms(second_comparison):
+    advisor = _rows(second_comparison / "advisor" / "seed_1" / "metrics.csv")[-1]
     assert 0.0 <= float(advisor["train/imitation_weight"]) <= 1.0
     assert np.isfinite(float(advisor["train/il_divergence"]))
-    assert "train/alpha" not in _rows(comparison / "td3" / "seed_0" / "metrics.csv")[0]
+    assert "train/alpha" not in _rows(second_comparison / "td3" / "seed_0" / "metrics.csv")[0]
 
 
 @pytest.mark.slow
 def test_finished_algorithms_are_reused_only_for_the_same_config(comparison, capsys):
     before = (comparison / "bc" / "seed_0" / "metrics.csv").read_bytes()
-    args = ["compare", "car_flag", "--algos", "bc,td3", "--no-progress", "--out", str(comparison), *SETS,
+    args = ["compare", "car_flag", "--algos", "bc,bc2sac", "--no-progress", "--out", str(comparison), *SETS,
             "--set=algo.p_bc=0.75"]
     assert cli.main([*args, "--seeds", "2"]) == 0
     assert "bc: reusing" in capsys.readouterr().out
