@@ -366,23 +366,30 @@ def _continue_or_start(run_dir: Path, status: str, cfg, num_seeds: int, config_s
 
 def _compare(args) -> int:
     import cosil_jax as cj
-    from cosil_jax import compare, launch
+    from cosil_jax import compare, launch, paper
 
     _init_launch(args)
-    algos = [a.strip() for a in args.algos.split(",") if a.strip()]
-    if not algos:
-        raise cj.ConfigError("--algos must name at least one algorithm, e.g. --algos cosil,sac,bc")
     _check_seeds(args.seeds)
     config_dir = Path(args.configs) / args.domain
     available = sorted(p.stem for p in config_dir.glob("*.yaml"))
     if not available:
         raise cj.ConfigError(f"no configs for domain {args.domain!r} in {config_dir}; "
                              f"domains with configs: {', '.join(sorted(p.name for p in Path(args.configs).iterdir() if p.is_dir()))}")
+    env_name = cj.load_config(config_dir / f"{available[0]}.yaml").env.name
+    if args.algos is None:
+        algos = paper.paper_algorithms(env_name)
+    else:
+        algos = [a.strip() for a in args.algos.split(",") if a.strip()]
+        if not algos:
+            raise cj.ConfigError("--algos must name at least one algorithm, e.g. --algos cosil,sac,bc")
     missing = [a for a in algos if a not in available]
     if missing:
         raise cj.ConfigError(f"no config for {', '.join(missing)} in {config_dir}; available: {', '.join(available)}")
     overrides = _overrides(args)
-    configs = {a: cj.load_config(config_dir / f"{a}.yaml", overrides) for a in algos}  # all errors before any run
+    # The budget first, so that --set has the last word; all errors before any run.
+    configs = {a: cj.load_config(config_dir / f"{a}.yaml",
+                                 {**paper.budget_overrides(env_name, a, args.budget), **overrides}) for a in algos}
+    print(f"{args.domain}: {', '.join(algos)} at the {args.budget} budget, {args.seeds} seeds each")
     import jax
 
     if jax.process_count() > 1 and not args.out:
@@ -672,8 +679,16 @@ def build_parser() -> argparse.ArgumentParser:
     te.set_defaults(func=_train_expert)
     cmp = sub.add_parser("compare", help="train several algorithms on one domain and compare them")
     cmp.add_argument("domain", help="a folder of configs/, e.g. car_flag")
-    cmp.add_argument("--algos", default="cosil,sac,bc,bc2sac,bc_sac,advisor",
-                     help="comma-separated algorithms, each with configs/<domain>/<algo>.yaml")
+    cmp.add_argument("--algos", help="comma-separated algorithms, each with configs/<domain>/<algo>.yaml "
+                                     "(default: the paper's list, cosil,bc,dagger,sac,bc2sac,bc_sac,advisor, "
+                                     "and td3 on continuous actions)")
+    cmp.add_argument("--budget", choices=("machine", "reference"), default="machine",
+                     help="env steps, env count and update rate of the off-policy algorithms: the "
+                          "reference's update rate either way (1 update per env step; 0.2 on LunarLander and "
+                          "Block-Picking), with 'machine' a budget that fits a 2-core CPU (about 10k env steps, "
+                          "40k on LunarLander: 1-3 h per algorithm for 4 seeds) and 'reference' the reference's "
+                          "whole runs (50k-160k env steps). On-policy algorithms keep their configs' budget; "
+                          "--set overrides either")
     cmp.add_argument("--seeds", type=int, default=4, help="seeds per algorithm, run as one vmapped sweep each")
     cmp.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                      help="override a config key for every algorithm")

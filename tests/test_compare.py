@@ -5,6 +5,7 @@ import json
 import numpy as np
 import pytest
 
+import cosil_jax as cj
 from cosil_jax import cli, compare
 from tests.conftest import TINY
 
@@ -146,3 +147,54 @@ def test_table_and_curves_from_hand_written_runs(tmp_path):
     md, _ = compare.write_table(records, tmp_path, "return")
     header, _, first = md.read_text().splitlines()[:3]
     assert header.count("return") == 1 and first.startswith("| a | 2 | 200 | -0.25 ± 0.25 | -0.50 0.00 |")
+
+
+def test_the_paper_list_is_its_main_comparison_with_td3_on_continuous_actions():
+    from cosil_jax.paper import paper_algorithms
+
+    main = ["cosil", "bc", "dagger", "sac", "bc2sac", "bc_sac", "advisor"]
+    assert paper_algorithms("bumps_1d") == paper_algorithms("minigrid_memory") == main
+    assert paper_algorithms("car_flag") == paper_algorithms("lunarlander_v") == main + ["td3"]
+
+
+# The reference's runs (appendix G): iterations of one episode each, at the episode's step
+# limit; 1 env; 1 update per env step, 0.2 on LunarLander and Block-Picking. Minigrid's is
+# this project's choice (1000 episodes), as its configs say.
+REFERENCE = {"car_flag": (1000, 1.0), "bumps_1d": (500, 1.0), "bumps_2d": (1000, 1.0),
+             "minigrid_memory": (1000, 1.0), "minigrid_crossing": (1000, 1.0),
+             "lunarlander_p": (500, 0.2), "lunarlander_v": (500, 0.2), "block_picking": (2000, 0.2)}
+
+
+@pytest.mark.parametrize("domain", sorted(REFERENCE))
+def test_budgets_keep_the_reference_rate_and_the_reference_one_is_the_configs_own(domain):
+    from cosil_jax.envs import env_spec
+    from cosil_jax.paper import budget_overrides
+
+    iterations, rate = REFERENCE[domain]
+    reference = budget_overrides(domain, "sac", "reference")
+    assert reference["train.total_env_steps"] == iterations * env_spec(domain).max_episode_steps
+    machine = budget_overrides(domain, "sac", "machine")
+    for budget in (reference, machine):
+        assert (budget["train.num_envs"], budget["train.updates_per_step"]) == (1, rate)
+        # A whole number of updates per iteration, and evaluations that divide the run.
+        assert budget["train.steps_per_iteration"] * rate == 1
+        assert budget["train.total_env_steps"] % budget["train.eval_every"] == 0
+    assert 4 <= machine["train.total_env_steps"] // machine["train.eval_every"] <= 8
+    assert machine["train.total_env_steps"] < reference["train.total_env_steps"]
+    # The configs hold the reference's settings; on-policy learners keep their own budget.
+    cfg = cj.load_config(f"configs/{domain}/cosil.yaml", reference)
+    assert cfg.to_dict() == cj.load_config(f"configs/{domain}/cosil.yaml").to_dict()
+    assert budget_overrides(domain, "ppo", "machine") == {}
+
+
+def test_compare_without_algos_runs_the_paper_list_at_the_machine_budget(tmp_path, capsys):
+    (tmp_path / "cosil").mkdir()
+    (tmp_path / "cosil" / "notes.txt").write_text("not a run")  # stops it before any training
+    assert cli.main(["compare", "bumps_1d", "--out", str(tmp_path), "--no-progress"]) == 2
+    captured = capsys.readouterr()
+    assert "bumps_1d: cosil, bc, dagger, sac, bc2sac, bc_sac, advisor at the machine budget, 4 seeds each" in captured.out
+    assert "is not a run directory" in captured.err
+    assert (tmp_path / "cosil" / "notes.txt").read_text() == "not a run"
+    with pytest.raises(SystemExit):
+        cli.main(["compare", "bumps_1d", "--budget", "paper", "--out", str(tmp_path)])
+    assert "invalid choice: 'paper'" in capsys.readouterr().err
