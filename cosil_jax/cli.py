@@ -5,6 +5,7 @@ Layer: tools.
 """
 import argparse
 import json
+import os
 import signal
 import sys
 import threading
@@ -40,6 +41,14 @@ def _run_interruptibly(fn):
     if "error" in box:
         raise box["error"]
     return box["result"]
+
+
+def _started() -> str:
+    """The time in a default run directory's name; the processes of one local layout
+    share their supervisor's (cosil_jax/local_processes.py)."""
+    from cosil_jax import local_processes
+
+    return os.environ.get(local_processes.STARTED_VARIABLE) or time.strftime("%Y%m%d-%H%M%S")
 
 
 def _new_run_dir(out: Path) -> Path:
@@ -257,7 +266,7 @@ def _train(args) -> int:
     _init_launch(args)
     cfg = cj.load_config(args.config, _overrides(args))
     _check_seeds(args.seeds)
-    out = _new_run_dir(Path(args.out or f"runs/{cfg.env.name}_{cfg.algo.name}_{time.strftime('%Y%m%d-%H%M%S')}"))
+    out = _new_run_dir(Path(args.out or f"runs/{cfg.env.name}_{cfg.algo.name}_{_started()}"))
     code, summary = _start_run(cfg, args.seeds, out, str(args.config), show_progress=not args.no_progress)
     return _report(code, summary, out)
 
@@ -366,7 +375,7 @@ def _continue_or_start(run_dir: Path, status: str, cfg, num_seeds: int, config_s
 
 def _compare(args) -> int:
     import cosil_jax as cj
-    from cosil_jax import compare, launch, paper
+    from cosil_jax import compare, launch, local_processes, paper
 
     _init_launch(args)
     _check_seeds(args.seeds)
@@ -392,9 +401,9 @@ def _compare(args) -> int:
     print(f"{args.domain}: {', '.join(algos)} at the {args.budget} budget, {args.seeds} seeds each")
     import jax
 
-    if jax.process_count() > 1 and not args.out:
+    if jax.process_count() > 1 and not args.out and local_processes.STARTED_VARIABLE not in os.environ:
         raise cj.ConfigError("a multi-host compare needs --out (the default name holds each host's own time)")
-    out = Path(args.out or f"runs/compare_{args.domain}_{time.strftime('%Y%m%d-%H%M%S')}")
+    out = Path(args.out or f"runs/compare_{args.domain}_{_started()}")
     if launch.is_writer():
         out.mkdir(parents=True, exist_ok=True)
     for algo, cfg in configs.items():
@@ -438,7 +447,7 @@ def _grid_sweep(args) -> int:
     names = [grid_lib.point_name(point) for point in points]
     if len(set(names)) < len(names):
         raise cj.ConfigError(f"two grid points share a name (values closer than 10 digits): {names}")
-    out = _new_run_dir(Path(args.out or f"runs/sweep_{base.env.name}_{base.algo.name}_{time.strftime('%Y%m%d-%H%M%S')}"))
+    out = _new_run_dir(Path(args.out or f"runs/sweep_{base.env.name}_{base.algo.name}_{_started()}"))
     with _locked(out):
         return _start_grid(args, base, grid, points, configs, names, overrides, out)
 
@@ -572,6 +581,13 @@ def _init_launch(args) -> None:
 
 
 def _add_launch_args(parser) -> None:
+    from cosil_jax import local_processes
+
+    parser.add_argument("--layout", choices=local_processes.LAYOUTS,
+                        default=os.environ.get(local_processes.DEFAULT_VARIABLE, "auto"),
+                        help="auto (default; or $COSIL_LAYOUT): on a CPU with several cores, one pinned "
+                             "process per core, each with its share of the runs vmapped (faster there), "
+                             "else one process; one: one process; processes: one per core anyway")
     group = parser.add_argument_group("multi-host (every host runs the same command; process 0 writes)")
     group.add_argument("--coordinator", help="host:port of process 0 (or JAX_COORDINATOR_ADDRESS)")
     group.add_argument("--num-processes", type=int, help="number of processes (or JAX_NUM_PROCESSES)")
@@ -729,11 +745,53 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _num_runs(args) -> int:
+    """How many runs a train, compare, sweep or resume command has (1 where it cannot be
+    read: the command itself then reports what is wrong)."""
+    try:
+        if args.command in ("train", "compare"):
+            return args.seeds
+        if args.command == "sweep":
+            from cosil_jax import grid as grid_lib
+
+            return len(grid_lib.points(grid_lib.parse_grid(args.grid))) * args.seeds
+        record = Path(args.run_dir) / "sweep.json"
+        if record.is_file():
+            sweep = json.loads(record.read_text())
+            return len(sweep["points"]) * len(sweep["seeds"])
+        return len(json.loads((Path(args.run_dir) / "run.json").read_text())["seeds"])
+    except Exception:  # noqa: BLE001: any unreadable input is the command's own error to report
+        return 1
+
+
+def _processes_for(args) -> int:
+    """The layout (cosil_jax/local_processes.py) of a run command, said on the terminal:
+    how many local processes run it; 1 in a process that is already one of several."""
+    from cosil_jax import local_processes
+
+    if getattr(args, "layout", None) is None or args.coordinator or os.environ.get("JAX_COORDINATOR_ADDRESS"):
+        return 1
+    import jax
+
+    runs = _num_runs(args)
+    processes, why = local_processes.choose(args.layout, runs, jax.default_backend())
+    if runs > 1:
+        print(local_processes.describe(processes, runs, why))
+    return processes
+
+
 def main(argv=None) -> int:
+    from cosil_jax import local_processes
+
+    local_processes.pin()  # before JAX starts its threads
+    argv = sys.argv[1:] if argv is None else list(argv)
     args = build_parser().parse_args(argv)
     from cosil_jax.config import ConfigError
 
     try:
+        processes = _processes_for(args)
+        if processes > 1:
+            return local_processes.supervise(argv, processes)
         return args.func(args)
     except (ConfigError, ValueError, FileNotFoundError) as error:
         print(f"error: {error}", file=sys.stderr)

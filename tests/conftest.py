@@ -36,6 +36,9 @@ def pytest_configure(config):
     # (`optimized` below).
     os.environ["JAX_DISABLE_MOST_OPTIMIZATIONS"] = "1"
     jax.config.update("jax_disable_most_optimizations", True)
+    # Each `cosil` command of a test runs in one process (cosil_jax/local_processes.py),
+    # unless the test is about the layout of several.
+    os.environ["COSIL_LAYOUT"] = "one"
 
 
 @pytest.hookimpl(tryfirst=True)
