@@ -792,10 +792,31 @@ def main(argv=None) -> int:
         processes = _processes_for(args)
         if processes > 1:
             return local_processes.supervise(argv, processes)
-        return args.func(args)
+        code = args.func(args)
     except (ConfigError, ValueError, FileNotFoundError) as error:
         print(f"error: {error}", file=sys.stderr)
-        return 2
+        code = 2
+    except BaseException:
+        if not _one_of_several_processes():
+            raise
+        import traceback
+
+        traceback.print_exc()
+        code = 1
+    if code != 0 and _one_of_several_processes():
+        # A stopped or failed process of a multi-process run leaves at once: JAX's exit
+        # would wait at a shutdown barrier for the others, which wait in the collective
+        # that this one left (a local layout's supervisor ends them; on several hosts,
+        # stop every process). What it saved is complete: saves are atomic.
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code)
+    return code
+
+
+def _one_of_several_processes() -> bool:
+    jax = sys.modules.get("jax")  # not imported: not a JAX run
+    return jax is not None and jax.distributed.is_initialized() and jax.process_count() > 1
 
 
 if __name__ == "__main__":

@@ -12,6 +12,7 @@ import sys
 import time
 from pathlib import Path
 
+import jax
 import numpy as np
 import pytest
 
@@ -166,17 +167,11 @@ def test_a_full_disk_stops_the_run_and_keeps_the_last_checkpoint(tmp_path):
         cfg = load_config(out / "config.yaml")
         step, params, damaged = checkpoint.restore_latest_good(out / "seed_0" / "checkpoints", params_template(cfg))
         assert not damaged and 0 < step < 1600 + 320
-        assert all(np.isfinite(x).all() for x in jax_leaves(params))
+        assert all(np.isfinite(x).all() for x in jax.tree.leaves(params))
         point, _ = resume.plan(out)  # and it can be resumed (on a disk with room)
         assert 1 <= point.start_eval < 10
     finally:
         subprocess.run(["umount", str(disk)], check=True)
-
-
-def jax_leaves(tree):
-    import jax
-
-    return jax.tree.leaves(tree)
 
 
 def _children(pid: int) -> list:
@@ -218,3 +213,32 @@ def test_a_nan_loss_stops_the_run_at_that_update_and_names_it(tmp_path):
     assert "train/critic_loss" in err and "became NaN or infinite in an update before env step" in err
     assert (out / "diverged.txt").is_file()
     assert cli.main(["resume", str(out)]) == 2
+
+
+def test_ctrl_c_across_the_processes_layout_then_resume_equals_one_process(tmp_path, reference):
+    # Two seeds in two pinned processes (cosil_jax/local_processes.py), stopped by Ctrl-C
+    # in the middle and resumed in that layout; seed 0 against the one-process reference.
+    out = tmp_path / "two"
+    process = cosil("train", CONFIG, "--seeds", "2", "--layout", "processes", "--out", str(out), "--no-progress",
+                    *SETS)
+    wait_for(lambda: len(saved_states(out)) >= 2, process)
+    process.send_signal(signal.SIGINT)
+    code, printed, err = finish(process)
+    assert code == 128 + signal.SIGINT, err
+    assert "layout: 2 processes, one pinned to each CPU core, of 1, 1 vmapped runs" in printed
+    assert "interrupted (SIGINT)" in err and "Shutdown barrier" not in err
+    assert json.loads((out / "run.json").read_text())["layout"]["processes"] == 2
+    assert 2 <= len(rows(out, 1)) < 10
+    code, printed, err = finish(cosil("resume", str(out), "--layout", "processes", "--no-progress"))
+    assert code == 0, err
+    assert "layout: 2 processes" in printed
+    got, want = rows(out, 0), rows(reference, 0)
+    assert len(got) == len(want) == 10 and list(got[0]) == list(want[0])
+    for a, b in zip(got, want):  # the same run vmapped with another, on 2 devices: float rounding only
+        # The length bucket is the program's, shared by its runs (the longer of the two
+        # seeds' episodes), not the run's: padding that changes no number.
+        assert float(a.pop("train/sequence_rows")) >= float(b.pop("train/sequence_rows"))
+        np.testing.assert_allclose([float(v) for v in a.values()], [float(v) for v in b.values()],
+                                   rtol=1e-4, atol=1e-5)
+    assert len(rows(out, 1)) == 10 and rows(out, 1) != rows(out, 0)
+    assert not (out / "lock").exists()
