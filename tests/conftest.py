@@ -28,14 +28,6 @@ def pytest_configure(config):
         config._cosil_cache_owner = True
     jax.config.update("jax_compilation_cache_dir", os.environ[CACHE_VARIABLE])
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
-    # The tests' programs are tiny and compiling them is most of the suite's time: XLA's
-    # backend optimisations (LLVM's -O2 and its costly passes) are switched off, which
-    # takes about a fifth off each compile and changes results only by float rounding.
-    # The environment variable carries it into the `cosil` processes that tests start.
-    # A test that is bound by run time rather than compiles turns it back on
-    # (`optimized` below).
-    os.environ["JAX_DISABLE_MOST_OPTIMIZATIONS"] = "1"
-    jax.config.update("jax_disable_most_optimizations", True)
     # Each `cosil` command of a test runs in one process (cosil_jax/local_processes.py),
     # unless the test is about the layout of several.
     os.environ["COSIL_LAYOUT"] = "one"
@@ -58,15 +50,6 @@ def pytest_collection_modifyitems(config, items):
 def pytest_unconfigure(config):
     if getattr(config, "_cosil_cache_owner", False):
         shutil.rmtree(os.environ.pop(CACHE_VARIABLE), ignore_errors=True)
-
-@pytest.fixture
-def optimized():
-    """XLA's optimisations on for this test (the suite turns them off, above): for a test
-    whose time is the run of its program, not its compile."""
-    jax.config.update("jax_disable_most_optimizations", False)
-    yield
-    jax.config.update("jax_disable_most_optimizations", True)
-
 
 # A run small enough to compile and finish in seconds, with every part of the loop
 # exercised: 2 vmapped envs, warm-up, updates every iteration, 2 evaluations.

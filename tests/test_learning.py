@@ -52,7 +52,7 @@ def random_policy(env, key, episodes=1000):
 SEEDS = 12
 
 
-def test_cosil_beats_random_on_car_flag(car_flag, optimized):
+def test_cosil_beats_random_on_car_flag(car_flag):
     random_success, random_return = random_policy(car_flag, jax.random.PRNGKey(1))
     assert random_success < 0.3  # a random walk rarely reaches a flag, and half of those are red
     cfg = cj.load_config("configs/car_flag/cosil.yaml", SMALL)
