@@ -12,6 +12,7 @@ switches that tell them apart. The training loop never branches on the name.
   td3      recurrent TD3 (continuous actions only)
   ppo      recurrent PPO, on-policy (cosil_jax/on_policy.py)
   adv_on   PPO with ADVISOR's pi_IL head and weight w (ADV-On; discrete actions only)
+  dpfrl    A2C on a particle-filter belief (DPFRL; cosil_jax/dpfrl.py)
 
 Layer: assembly.
 """
@@ -20,6 +21,7 @@ from typing import Callable, NamedTuple
 import jax.numpy as jnp
 
 from cosil_jax import exploration
+from cosil_jax.a2c_losses import make_a2c_loss
 from cosil_jax.config import AlgoConfig
 from cosil_jax.imitation_losses import make_imitation_loss
 from cosil_jax.losses import ENTROPY, IMITATION, make_actor_critic_loss
@@ -45,6 +47,9 @@ class Algorithm(NamedTuple):
     # the loop shape: learns from its own fresh rollouts (cosil_jax/on_policy.py), with a
     # state-value critic V(h), instead of from a replay buffer
     on_policy: bool = False
+    # the history summary: DPFRL's particle-filter belief (cosil_jax/particle_belief.py),
+    # shared by policy and value, with its own on-policy loop (cosil_jax/dpfrl.py)
+    particle_belief: bool = False
 
 
 def _actor_critic(bonus, **kwargs):
@@ -69,6 +74,7 @@ ALGORITHMS = {
     "td3": Algorithm(make_td3_loss, explore=exploration.gaussian_noise, policy_delay=lambda cfg: cfg.policy_delay,
                      discrete=False, uses_expert=False, target_actor=True),
     "ppo": Algorithm(make_ppo_loss, uses_expert=False, on_policy=True),
+    "dpfrl": Algorithm(make_a2c_loss, uses_expert=False, on_policy=True, particle_belief=True),
     "adv_on": Algorithm(make_ppo_loss, il_head=True, on_policy=True,
                         continuous="ADV-On is defined for discrete actions only, as the official ADVISOR code "
                                    "(appendix H.2)"),

@@ -46,6 +46,11 @@ class NetworkConfig:
     # Operand precision of every network matmul, accumulated in float32 either way;
     # "bfloat16" is 1.5-2x faster on CPUs with AMX/AVX512-BF16 (cosil_jax/precision.py).
     matmul_dtype: str = "float32"
+    # DPFRL's particle belief (cosil_jax/particle_belief.py; rnn_size is each particle's
+    # latent size): K particles, MGF features, soft-resampling alpha (1: plain resampling).
+    particles: int = 30
+    mgf_features: int = 256
+    resample_alpha: float = 0.9
 
 
 @dataclasses.dataclass(frozen=True)

@@ -46,19 +46,21 @@ def make_play(env, networks):
         state = env.reset(key)
         actor = rollout.initial_actor_state(networks, 1)
 
-        def step(carry, _):
+        def step(carry, k):
             state, actor, alive = carry
             if params is None:
                 action = state.info["expert_action"]
             else:
                 batched = jax.tree.map(lambda x: x[None], state)
                 action, actor = rollout.policy_step(networks, params, actor, batched.obs,
-                                                    lambda out: policy_mode(networks, out))
+                                                    lambda out: policy_mode(networks, out), k)
                 action = action[0]
             nxt = env.step(state, action)
             return (nxt, actor, alive * (1.0 - nxt.done)), (nxt, action, alive)
 
-        _, (states, actions, alive) = jax.lax.scan(step, (state, actor, jnp.ones(())), None, length=steps)
+        # The step keys are the noise of a stochastic belief (DPFRL's); other policies ignore them.
+        keys = jax.random.split(jax.random.fold_in(key, 1), steps)
+        _, (states, actions, alive) = jax.lax.scan(step, (state, actor, jnp.ones(())), keys)
         return state, states, actions, alive
 
     run = jax.jit(run)

@@ -43,11 +43,13 @@ def encode_action(networks: Networks, action: jax.Array) -> jax.Array:
     return jax.nn.one_hot(action, networks.action_size) if networks.discrete else action
 
 
-def policy_step(networks: Networks, actor_params, actor: ActorState, obs, choose: Callable):
+def policy_step(networks: Networks, actor_params, actor: ActorState, obs, choose: Callable, key=None):
     """One action per env from the history summarised by the actor's RNN state: the
     env's action (an int32 index when discrete), chosen by choose(policy head output),
-    and the updated actor state."""
-    out, carry = networks.actor(actor_params, actor.prev_action[None], obs[None], actor.carry)
+    and the updated actor state. key: the step's noise, for networks whose history
+    summary is stochastic (their `needs_key`: DPFRL's particle belief)."""
+    noise = {"key": key} if getattr(networks, "needs_key", False) else {}
+    out, carry = networks.actor(actor_params, actor.prev_action[None], obs[None], actor.carry, **noise)
     action = choose(jax.tree.map(lambda x: x[0], out))
     return action, ActorState(carry, encode_action(networks, action))
 
@@ -146,13 +148,15 @@ def collect_step(env, networks: Networks, actor_params, c: Collector, key, rando
 
 def evaluate_policy(env, networks: Networks, actor_params, key, num_episodes: int) -> dict:
     """Deterministic episodes, all in parallel: mean return and success rate."""
-    key_reset, _ = jax.random.split(key)  # the second half once drove sampling; kept so evaluations stay comparable
+    # The second half once drove sampling; kept so that evaluations stay comparable. It
+    # is the noise of a stochastic belief's steps (DPFRL's), where there is one.
+    key_reset, key_noise = jax.random.split(key)
     state = jax.vmap(env.reset)(jax.random.split(key_reset, num_episodes))
     actor = initial_actor_state(networks, num_episodes)
 
-    def step(carry, _):
+    def step(carry, k):
         state, actor, alive, ret, success = carry
-        action, actor = policy_step(networks, actor_params, actor, state.obs, lambda out: policy_mode(networks, out))
+        action, actor = policy_step(networks, actor_params, actor, state.obs, lambda out: policy_mode(networks, out), k)
         state = jax.vmap(env.step)(state, action)
         ret = ret + alive * state.reward
         success = jnp.maximum(success, alive * state.info["success"])
@@ -160,6 +164,6 @@ def evaluate_policy(env, networks: Networks, actor_params, key, num_episodes: in
         return (state, actor, alive, ret, success), None
 
     init = (state, actor, jnp.ones(num_episodes), jnp.zeros(num_episodes), jnp.zeros(num_episodes))
-    (state, _, _, ret, success), _ = lax.scan(step, init, None, length=env.max_episode_steps)
+    (state, _, _, ret, success), _ = lax.scan(step, init, jax.random.split(key_noise, env.max_episode_steps))
     release(env, state)  # a host callback with effects: kept although its result is unused
     return {"return": jnp.mean(ret), "success": jnp.mean(success)}

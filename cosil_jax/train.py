@@ -9,8 +9,9 @@
         -> TrainOutput(params, metrics)
 
 That is the off-policy loop shape. An on-policy algorithm (its record's on_policy) has
-no buffer and no warm-up, and its iteration is a rollout and the epochs over it
-(cosil_jax/on_policy.py); everything around the iteration is shared.
+no buffer and no warm-up, and its iteration is a rollout and the updates on it:
+PPO's epochs (cosil_jax/on_policy.py), or DPFRL's A2C step on its particle belief
+(cosil_jax/dpfrl.py); everything around the iteration is shared.
 
 `jax.vmap(train)(keys)` is a seed sweep in one compile, and
 `jax.vmap(train)(keys, None, hyper)` with hyper = {"Dbar": [...], ...} (one value per run;
@@ -35,13 +36,14 @@ import jax.numpy as jnp
 from jax import lax
 
 from cosil_jax import buffer as buffer_lib
-from cosil_jax import on_policy, rollout
+from cosil_jax import dpfrl, on_policy, rollout
 from cosil_jax.algorithms import get_algorithm
 from cosil_jax.config import Config, ConfigError
 from cosil_jax.envs import env_from_config
 from cosil_jax.hyper import with_values
 from cosil_jax.learner import LearnerState, make_learner
 from cosil_jax.networks import Networks, networks_for_env
+from cosil_jax.particle_belief import make_belief_networks
 
 
 class TrainOutput(NamedTuple):
@@ -78,10 +80,11 @@ class RunShape(NamedTuple):
 
 def run_shape(cfg: Config, max_episode_steps: int) -> RunShape:
     t = cfg.train
-    if get_algorithm(cfg.algo.name).on_policy:  # no buffer to fill
+    algorithm = get_algorithm(cfg.algo.name)
+    if algorithm.on_policy:  # no buffer to fill
+        updates = 1 if algorithm.particle_belief else cfg.algo.ppo_epochs * cfg.algo.num_minibatches
         return RunShape(warmup_steps=0, iterations_per_eval=t.eval_every // cfg.env_steps_per_iteration(),
-                        num_evals=t.total_env_steps // t.eval_every,
-                        updates_per_iteration=cfg.algo.ppo_epochs * cfg.algo.num_minibatches, capacity=0)
+                        num_evals=t.total_env_steps // t.eval_every, updates_per_iteration=updates, capacity=0)
     warmup_steps = math.ceil(t.random_init_episodes / t.num_envs) * max_episode_steps
     # No more episodes can finish than env steps are taken; a larger ring would be unused.
     most_episodes = t.num_envs * warmup_steps + t.total_env_steps + t.num_envs
@@ -100,16 +103,25 @@ def final_params(learner: LearnerState) -> dict:
 
 def networks_for(cfg: Config, env) -> Networks:
     """The networks of cfg's algorithm (ADVISOR's adds the pi_IL head, on-policy ones
-    have a V(h) critic) for env."""
+    have a V(h) critic, DPFRL's are a particle belief with both heads) for env."""
     algorithm = get_algorithm(cfg.algo.name)
+    if algorithm.particle_belief:
+        return make_belief_networks(cfg.network, env.observation_size, env.action_size, env.discrete)
     return networks_for_env(cfg.network, env, il_head=algorithm.il_head, state_value=algorithm.on_policy)
+
+
+def _on_policy_loop(algorithm):
+    """The module of an on-policy algorithm's iteration: init_collector, restart_envs,
+    make_learner and make_advance."""
+    return dpfrl if algorithm.particle_belief else on_policy
 
 
 def _parts(cfg: Config):
     """(env, networks, learner, run shape) of cfg."""
     env = env_from_config(cfg.env)
     networks = networks_for(cfg, env)
-    learner = (on_policy.make_learner(networks, cfg) if get_algorithm(cfg.algo.name).on_policy
+    algorithm = get_algorithm(cfg.algo.name)
+    learner = (_on_policy_loop(algorithm).make_learner(networks, cfg) if algorithm.on_policy
                else make_learner(networks, cfg, env.max_episode_steps))
     return env, networks, learner, run_shape(cfg, env.max_episode_steps)
 
@@ -117,8 +129,9 @@ def _parts(cfg: Config):
 def _initial_state(cfg: Config, parts, k_init: jax.Array, k_env: jax.Array, hyper=None) -> TrainState:
     """Fresh learner and collector (empty buffer, envs reset), before the warm-up."""
     env, networks, learner, shape = parts
-    if get_algorithm(cfg.algo.name).on_policy:
-        collector = on_policy.init_collector(env, networks, k_env, cfg.train.num_envs)
+    algorithm = get_algorithm(cfg.algo.name)
+    if algorithm.on_policy:
+        collector = _on_policy_loop(algorithm).init_collector(env, networks, k_env, cfg.train.num_envs)
     else:
         collector = rollout.init_collector(env, networks, k_env, cfg.train.num_envs, shape.capacity)
     return TrainState(learner.init(k_init, hyper), collector)
@@ -172,7 +185,7 @@ def make_train(cfg: Config, reporter: Optional[Reporter] = None, start_eval: int
         learner_state, metrics = update(hyper, learner_state, collector, k_update)
         return learner_state, collector, metrics
 
-    advance = (on_policy.make_advance(env, networks, cfg, learner) if algorithm.on_policy
+    advance = (_on_policy_loop(algorithm).make_advance(env, networks, cfg, learner) if algorithm.on_policy
                else off_policy_advance)
 
     def iteration(run_id, hyper, state: TrainState, nonfinite, inputs):
@@ -243,7 +256,7 @@ def make_train(cfg: Config, reporter: Optional[Reporter] = None, start_eval: int
             state = init(key, hyper)
         elif rollout.is_host_env(env):
             restart_key = jax.random.fold_in(key, start_eval)
-            restart = on_policy.restart_envs if algorithm.on_policy else rollout.restart_envs
+            restart = _on_policy_loop(algorithm).restart_envs if algorithm.on_policy else rollout.restart_envs
             state = state._replace(collector=restart(env, networks, state.collector, restart_key))
         state, metrics = lax.scan(
             lambda s, x: eval_period(run_id, hyper, s, x), state,

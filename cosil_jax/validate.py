@@ -60,8 +60,10 @@ def validate(cfg: Config) -> None:
     _require(reads is None or getattr(spec, "observation_size", reads) == reads,
              f"network.obs_encoder {cfg.network.obs_encoder} reads observations of size {reads}; "
              f"{cfg.env.name} gives {getattr(spec, 'observation_size', None)}")
-    for key in ("rnn_size", "obs_embed", "action_embed"):
+    for key in ("rnn_size", "obs_embed", "action_embed", "particles", "mgf_features"):
         _require(getattr(cfg.network, key) > 0, f"network.{key} must be positive")
+    _require(0.0 < cfg.network.resample_alpha <= 1.0,
+             f"network.resample_alpha must be in (0, 1], got {cfg.network.resample_alpha}")
     _require(all(s > 0 for s in cfg.network.head_sizes), "network.head_sizes must be positive")
     a = cfg.algo
     _require(0.0 <= a.gamma <= 1.0, f"algo.gamma must be in [0, 1], got {a.gamma}")
@@ -99,7 +101,9 @@ def validate(cfg: Config) -> None:
              f"train.sample: transitions carry no history, so they need network.rnn: none "
              f"(got {cfg.network.rnn!r}); a recurrent network samples episodes")
     per_iter = cfg.env_steps_per_iteration()
-    if algorithm.on_policy:
+    if algorithm.on_policy and algorithm.particle_belief:
+        pass  # DPFRL: one A2C update per rollout of steps_per_iteration steps (its n-step returns)
+    elif algorithm.on_policy:
         # No buffer, no warm-up and no updates_per_step: each rollout of steps_per_iteration
         # steps per env gets ppo_epochs x num_minibatches updates.
         _require(t.num_envs % a.num_minibatches == 0,

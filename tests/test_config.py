@@ -38,7 +38,7 @@ def test_overrides_and_their_parsing():
     ({"algo.gamma": 1.5}, r"algo\.gamma must be in \[0, 1\]"),
     ({"network.rnn": "transformer"}, r"network\.rnn must be 'gru', 'lstm' or 'none'"),
     ({"network.matmul_dtype": "float16"}, r"network\.matmul_dtype must be one of float32, bfloat16"),
-    ({"algo.name": "ppo2"}, r"unknown algorithm 'ppo2'; valid: adv_on, advisor, bc, bc2sac, bc_sac, cosil, dagger, ppo, sac, td3"),
+    ({"algo.name": "ppo2"}, r"unknown algorithm 'ppo2'; valid: adv_on, advisor, bc, bc2sac, bc_sac, cosil, dagger, dpfrl, ppo, sac, td3"),
     ({"env.name": "cartpole"}, r"unknown environment 'cartpole'; registered: block_picking, bumps_1d, bumps_2d, car_flag"),
     ({"train.updates_per_step": 0.3}, r"whole number"),
     ({"train.eval_every": 1001, "train.num_envs": 2}, r"eval_every \(1001\) must be a multiple"),
