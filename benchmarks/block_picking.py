@@ -10,11 +10,11 @@ import time
 import jax
 import jax.numpy as jnp
 import numpy as np
+from throughput import timed_interleaved  # benchmarks/throughput.py (this script's folder)
 
 import cosil_jax as cj
 from envs_py import block_picking as bp
 from envs_py.block_picking_sim import BlockPickingSim
-from throughput import timed_interleaved  # benchmarks/throughput.py (this script's folder)
 
 
 def expert_success(episodes: int, movable: str = "random") -> tuple[float, float]:
@@ -43,7 +43,7 @@ def env_steps_per_second(num_envs: int, num_workers: int, steps: int = 50) -> fl
         def step(s, k):
             a = jax.random.uniform(k, (num_envs, 4), minval=-1, maxval=1)
             s = jax.vmap(env.step)(s, a)
-            s = jax.vmap(lambda d, st, kk: cj.adapters.reset_if(env, d, st, kk))(s.done > 0, s, jax.random.split(k, num_envs))
+            s = jax.vmap(lambda d, st, kk: cj.envs.adapters.reset_if(env, d, st, kk))(s.done > 0, s, jax.random.split(k, num_envs))
             return s, s.reward
 
         return jax.lax.scan(step, state, jax.random.split(key, steps))[1]
@@ -60,15 +60,17 @@ def env_steps_per_second(num_envs: int, num_workers: int, steps: int = 50) -> fl
 def update_ms(repeats: int = 10) -> dict:
     """Median ms of one COSIL update (the config's networks: Nature CNN, GRU(128)) on a
     batch of 32 full-length episodes, float32 against bfloat16 operands, calls alternated."""
-    from cosil_jax.batch import Batch
-    from cosil_jax.learner import make_learner
-    from cosil_jax.networks import networks_for_env
+    from cosil_jax.algorithms.registry import get_algorithm
+    from cosil_jax.core.batch import Batch
+    from cosil_jax.nets.networks import networks_for_env
+    from cosil_jax.training.learner import make_learner
 
     env = cj.make_env("block_picking")
     fns = {}
     for dtype in ("float32", "bfloat16"):
         cfg = cj.load_config("configs/block_picking/cosil.yaml", {"network.matmul_dtype": dtype, "train.length_buckets": 1})
-        learner = make_learner(networks_for_env(cfg.network, env), cfg, env.max_episode_steps)
+        learner = make_learner(networks_for_env(cfg.network, env), cfg, get_algorithm(cfg.algo.name),
+                               env.max_episode_steps)
         key, rows = jax.random.key(0), env.max_episode_steps + 1
         batch = Batch(obs=jax.random.randint(key, (32, rows, env.observation_size), 0, 255).astype(jnp.uint8),
                       state=jnp.zeros((32, rows, env.state_size)), action=jnp.zeros((32, rows, 4)),

@@ -9,7 +9,7 @@ import time
 import jax
 import numpy as np
 
-from cosil_jax.bridge import HostEnv
+from cosil_jax.envs.bridge import HostEnv
 from envs_py.lunar_lander import MAX_EPISODE_STEPS, make_gym_env
 
 STEPS = 400

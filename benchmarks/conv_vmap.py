@@ -1,4 +1,4 @@
-"""Convolutions under a seed sweep, lax.conv against im2col (cosil_jax/encoders.py), for
+"""Convolutions under a seed sweep, lax.conv against im2col (cosil_jax/nets/encoders.py), for
 one seed and for 4 vmapped seeds (each with its own kernel):
 - the Minigrid CNN's first layer: a 2x2 VALID convolution of [3232, 7, 7, 20] one-hot
   views (one update's batch) to 16 channels, its gradient with respect to the kernel;
@@ -21,7 +21,7 @@ import jax
 import jax.numpy as jnp
 from jax import lax
 
-from cosil_jax.encoders import DEPTH_IMAGE, NatureCNN, im2col_conv
+from cosil_jax.nets.encoders import DEPTH_IMAGE, NatureCNN, im2col_conv
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from throughput import timed_interleaved  # noqa: E402

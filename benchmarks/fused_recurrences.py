@@ -4,9 +4,9 @@
 
 An update runs three independent recurrences over the same batch: the actor's and the
 critic's (both differentiated) and the target critic's (not). On this CPU the update is a
-long chain of small ops (docs/RESULTS.md, "Where a sweep's update spends its time"), so
+long chain of small ops (docs/performance.md, "Where a sweep's update spends its time"), so
 one scan doing all three per step might beat three scans one after another. Timed here,
-forward and backward of T=161, B=32, GRU(128) through cosil_jax.gru.gru_scan, alternated,
+forward and backward of T=161, B=32, GRU(128) through cosil_jax.nets.gru.gru_scan, alternated,
 median and min of the repeats:
 - separate: three gru_scan calls, the third under stop_gradient (what the losses do);
 - vmapped: one gru_scan vmapped over the three stacked parameter sets (a batched matmul
@@ -21,7 +21,7 @@ import time
 import jax
 import jax.numpy as jnp
 
-from cosil_jax.gru import gru_scan
+from cosil_jax.nets.gru import gru_scan
 
 T, B, H, K = 161, 32, 128, 3
 

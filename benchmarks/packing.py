@@ -1,4 +1,4 @@
-"""What packing the valid rows (train.pack_buckets, cosil_jax/packing.py) saves on a
+"""What packing the valid rows (train.pack_buckets, cosil_jax/nets/packing.py) saves on a
 real buffer's length mix: the rows the per-step layers run on, and the update's time,
 packed against unpacked, alternated in one run.
 
@@ -17,11 +17,12 @@ import jax
 import numpy as np
 
 import cosil_jax as cj
-from cosil_jax import checkpoint
-from cosil_jax.bucketing import bucket_sizes, pack_sizes
-from cosil_jax.buffer import sample_episodes
-from cosil_jax.learner import make_learner
-from cosil_jax.train import networks_for, train_state_template
+from cosil_jax.algorithms.registry import get_algorithm
+from cosil_jax.storage import checkpoint
+from cosil_jax.storage.bucketing import bucket_sizes, pack_sizes
+from cosil_jax.storage.buffer import sample_episodes
+from cosil_jax.training.learner import make_learner
+from cosil_jax.training.train import networks_for, train_state_template
 
 
 def main():
@@ -58,8 +59,8 @@ def main():
 
     if args.rows_only:
         return
-    networks = networks_for(cfg, env)
-    learners = {packs: make_learner(networks, dataclasses.replace(cfg, train=dataclasses.replace(cfg.train, pack_buckets=packs)), steps)
+    networks = networks_for(cfg, env, get_algorithm(cfg.algo.name))
+    learners = {packs: make_learner(networks, dataclasses.replace(cfg, train=dataclasses.replace(cfg.train, pack_buckets=packs)), get_algorithm(cfg.algo.name), steps)
                 for packs in (1, args.pack_buckets)}
     updates = {packs: jax.jit(learner.update) for packs, learner in learners.items()}
     learner_state = state.learner

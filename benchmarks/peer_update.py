@@ -7,7 +7,7 @@
 
 Timings only mean something on a quiet machine: run nothing else beside it.
 
-The peer is written from SPEC 2 and 4, as the reference trainer computes it: obs encoder
+The peer is written from docs/method.md, COSIL and Settings, as the reference trainer computes it: obs encoder
 FC(3, 32)+ReLU and action encoder FC(1, 8)+ReLU into a recurrent core (GRU or LSTM,
 128), separate encoders for the actor and the critic, actor head MLP [128, 128] to the
 tanh-Gaussian's mean and log-std, twin Q heads MLP [128, 128] on (h, a), a Polyak target

@@ -1,4 +1,4 @@
-"""The recurrences' hand-written backward passes (cosil_jax/gru.py, cosil_jax/lstm.py)
+"""The recurrences' hand-written backward passes (cosil_jax/nets/gru.py, cosil_jax/nets/lstm.py)
 against autodiff of the plain lax.scan (exact sigmoid and tanh), at the update's shapes
 (B=32 episodes of 161 rows, 128 units).
 
@@ -23,9 +23,9 @@ from jax import lax
 sys.path.insert(0, os.path.dirname(__file__))
 from throughput import make_update, timed_interleaved  # noqa: E402
 
-from cosil_jax import networks  # noqa: E402
-from cosil_jax.gru import gru_scan, keep_mask  # noqa: E402
-from cosil_jax.lstm import lstm_scan  # noqa: E402
+from cosil_jax.nets import networks  # noqa: E402
+from cosil_jax.nets.gru import gru_scan, keep_mask  # noqa: E402
+from cosil_jax.nets.lstm import lstm_scan  # noqa: E402
 
 T, B, H = 161, 32, 128
 

@@ -12,7 +12,7 @@ variants alternated over the rounds, best round kept:
 Two times per run: the whole command (start-up and compile included, what a user waits),
 and the run itself: the wall time between its first and its last evaluation (two
 evaluation periods of `--updates` updates, each with its evaluation), compile excluded.
-The shared length bucket (cosil_jax/bucketing.py: every update of a sweep runs the bucket
+The shared length bucket (cosil_jax/storage/bucketing.py: every update of a sweep runs the bucket
 of the longest episode any seed sampled) is read from the metrics: the mean sequence rows
 of the 4-seed runs over the 1-seed run's. Timings mean something only on a quiet machine.
 """

@@ -5,7 +5,7 @@
     python benchmarks/throughput.py --envs minigrid_memory,minigrid_crossing   # those envs only
     python benchmarks/throughput.py --sweep    # the update of 1, 2, 4, 8 vmapped seeds
 
-Reference points (SPEC 7, the authors' PyTorch trainer on this kind of 2-core CPU):
+Reference points (docs/performance.md, the authors' PyTorch trainer on this kind of 2-core CPU):
 one COSIL update at B=32, T=161 takes 178 ms on two threads; about 10 GFLOP per update
 at ~190 GFLOP/s puts the arithmetic floor near 55 ms.
 """
@@ -19,9 +19,10 @@ import jax
 import jax.numpy as jnp
 
 import cosil_jax as cj
-from cosil_jax.learner import make_learner
-from cosil_jax.batch import Batch
-from cosil_jax.networks import make_networks
+from cosil_jax.algorithms.registry import get_algorithm
+from cosil_jax.core.batch import Batch
+from cosil_jax.nets.networks import make_networks
+from cosil_jax.training.learner import make_learner
 
 FLOOR_UPDATE_MS = 55.0
 
@@ -93,7 +94,7 @@ def update_and_args(length: int, buckets: int, matmul_dtype: str = "float32", ba
     cfg = cj.load_config("configs/car_flag/cosil.yaml", {
         "train.length_buckets": buckets, "network.matmul_dtype": matmul_dtype, "network.rnn": rnn})
     networks = make_networks(cfg.network, 3, 1)
-    learner = make_learner(networks, cfg, 160)
+    learner = make_learner(networks, cfg, get_algorithm(cfg.algo.name), 160)
     key = jax.random.PRNGKey(0)
     rows = 161
     batch = Batch(

@@ -1,9 +1,9 @@
-# The LunarLander state expert (SPEC 5): Markovian SAC (an MLP on the full 8-dim state,
+# The LunarLander state expert (docs/method.md#lunarlander-p-and-lunarlander-v): Markovian SAC (an MLP on the full 8-dim state,
 # no memory) trained by `cosil train-expert configs/lunarlander_expert.yaml`. The
 # reference trained one for 500k steps with Stable-Baselines3. The env carries no
 # expert while the expert is trained (expert: none). One update per env step on 8
 # episodes: 0.25 updates on 32 episodes (the same data per env step) hovered above the
-# pad at 84.9 (docs/RESULTS.md).
+# pad at 84.9 (docs/results/lunarlander.md).
 env:
   name: lunarlander_p
   kwargs: {expert: none}

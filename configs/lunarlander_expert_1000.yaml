@@ -3,7 +3,7 @@
 # sees the landings and the +100 for coming to rest that end after step 160; it acts in
 # the 160-step -P/-V episodes all the same (the state is the same 8 fields). Otherwise
 # configs/lunarlander_expert.yaml, with 2 episodes per batch (up to about 2000
-# transitions, against at most 1280 in 8 episodes of 160 steps). Result (docs/RESULTS.md): 216.0
+# transitions, against at most 1280 in 8 episodes of 160 steps). Result (docs/results/lunarlander.md): 216.0
 # over 100 episodes on this 1000-step task at 158k env steps, but 106.5 within 160 steps
 # (it lands slowly), below the packaged expert's 120.4 there.
 env:

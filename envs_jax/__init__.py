@@ -1,4 +1,2 @@
 """Domains written in jnp alone (no physics engine): Minigrid-Memory and -Crossing.
-
-Layer: pieces.
 """

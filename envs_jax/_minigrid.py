@@ -13,8 +13,6 @@ by step against these functions:
   then minigrid's occlusion (Grid.process_vis: visibility spreads from the agent row by
   row, sideways and forward, and stops at walls), unseen cells encode as (0, 0, 0), and
   the agent's own cell as empty. The array is minigrid's image, [x, y, (type, colour, state)].
-
-Layer: pieces.
 """
 from typing import NamedTuple
 

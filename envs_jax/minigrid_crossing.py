@@ -1,4 +1,4 @@
-"""Minigrid-Crossing (SPEC 5): find the gaps in walls the agent cannot see past, and
+"""Minigrid-Crossing (docs/method.md#minigrid-memory-and-minigrid-crossing): find the gaps in walls the agent cannot see past, and
 reach the goal in the far corner.
 
 The layouts are minigrid's CrossingEnv with walls (MiniGrid-SimpleCrossingS9N1..N3:
@@ -11,8 +11,6 @@ facing right; the goal is at (size - 2, size - 2).
 
 Rewards (the seed's, not minigrid's 1 - 0.9 t/T): 1 on reaching the goal, 0 otherwise;
 100 steps.
-
-Layer: pieces.
 """
 import jax
 import jax.numpy as jnp

@@ -1,4 +1,4 @@
-"""Minigrid-Memory (SPEC 5): look at the object in the start room, remember it, and walk
+"""Minigrid-Memory (docs/method.md#minigrid-memory-and-minigrid-crossing): look at the object in the start room, remember it, and walk
 to its match at the end of the corridor.
 
 The layouts are minigrid's MemoryEnv (MiniGrid-MemoryS{size}; S13 by default, as
@@ -11,8 +11,6 @@ the cell in front of the matching object, the trap the one in front of the other
 
 Rewards (the seed's, not minigrid's 1 - 0.9 t/T): -0.05 per step, +5 on reaching the
 target, -5 on reaching the trap (those two steps pay +-5 alone); 100 steps.
-
-Layer: pieces.
 """
 import jax
 import jax.numpy as jnp

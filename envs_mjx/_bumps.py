@@ -9,9 +9,7 @@ model per move and integrated linearly implicitly, so one MJX model serves both.
 angles after the move are what the environment discretises into the observed finger
 angle. Only the finger's tip sphere collides (sphere-box is the cheap MJX pair), and one
 Newton iteration solves the single contact: 30 MJX steps per move, 7x fewer than the
-first version's 200 at 2 ms, and the same MDP (benchmarks/bumps_same_mdp.py).
-
-Layer: pieces.
+first version's 200 at 2 ms, and the same MDP (scripts/bumps_same_mdp.py).
 """
 import jax
 import jax.numpy as jnp

@@ -6,8 +6,6 @@ backend is irrelevant here, so the message is swallowed once, at import.
 mujoco picks its OpenGL backend when it is imported; on Linux the offscreen renderer of
 `cosil render` needs EGL (headless), so MUJOCO_GL defaults to egl here unless set. A
 missing EGL only fails rendering, not simulation (mujoco then holds a placeholder).
-
-Layer: pieces.
 """
 import contextlib
 import io

@@ -1,4 +1,4 @@
-"""Bumps-1D (SPEC 5): find the right one of two bumps by touch and push it to the right.
+"""Bumps-1D (docs/method.md#bumps-1d): find the right one of two bumps by touch and push it to the right.
 
 The gripper moves on 15 cells. Its finger is compliant (soft) or stiff (hard) per
 action; the finger angle it observes comes from MJX physics: the finger rides over a
@@ -7,8 +7,6 @@ cell grid, layouts, pushes, rewards and the expert are task logic in jnp.
 
 Actions: 0 left-soft, 1 left-hard, 2 right-soft, 3 right-hard (int32 index).
 Finger angle classes: 0 left (hinge angle < -0.11), 1 neutral, 2 right (> 0.15).
-
-Layer: pieces.
 """
 import itertools
 
@@ -26,7 +24,7 @@ LEFT, NEUTRAL, RIGHT = 0, 1, 2
 LEFT_THRESHOLD, RIGHT_THRESHOLD = -0.11, 0.15  # the reference's, on the hinge angle
 LEFT_SOFT, LEFT_HARD, RIGHT_SOFT, RIGHT_HARD = 0, 1, 2, 3
 
-# Every layout SPEC allows: bump1 in [2, 10], bump2 in [4, 12], 2 <= bump2 - bump1 <= 7.
+# Every layout the task allows (docs/method.md#bumps-1d): bump1 in [2, 10], bump2 in [4, 12], 2 <= bump2 - bump1 <= 7.
 LAYOUTS = np.array([(b1, b2) for b1, b2 in itertools.product(range(2, 11), range(4, 13)) if 2 <= b2 - b1 <= 7],
                    np.int32)
 

@@ -1,4 +1,4 @@
-"""Bumps-2D (SPEC 5): on a 4x4 grid, touch both bumps, then Stay on the bigger one.
+"""Bumps-2D (docs/method.md#bumps-2d): on a 4x4 grid, touch both bumps, then Stay on the bigger one.
 
 The gripper's finger is always compliant. Riding onto a bump deflects it, further on
 the bigger bump (taller and wider in envs_mjx/assets/bumps_2d.xml), so the observed
@@ -7,8 +7,6 @@ finger angle tells the bumps apart; MJX produces the angle (envs_mjx/_bumps.py).
 Actions: 0 left (-x), 1 right (+x), 2 backward (-y), 3 forward (+y), 4 stay.
 Finger angle classes (reference thresholds on the signed deflection along the axis that
 deflected most): 0 below -0.2, 1 below -0.08, 2 neutral, 3 above 0.1, 4 above 0.2.
-
-Layer: pieces.
 """
 import itertools
 

@@ -1,4 +1,4 @@
-"""Car-Flag (SPEC 5): a car on a rail must find out, at the blue flag, which end is green.
+"""Car-Flag (docs/method.md#car-flag): a car on a rail must find out, at the blue flag, which end is green.
 
 The car is a unit mass on a slide joint pushed by a motor (envs_mjx/assets/car_flag.xml);
 MJX integrates it. Task logic (flags, information zone, rewards, expert) is jnp.
@@ -10,9 +10,7 @@ a flag step pays 0.99 (green) or -1.01 (red). Two rules for the green flag:
     ends the episode with -0.01 and success 0. The expert, which drives straight to green,
     passes the zone only when green is on the right: it succeeds in half the episodes.
   reward_requires_zone=False: any arrival at green pays 0.99 and succeeds (this project's
-    default before 2026-12-16; docs/RESULTS.md's older Car-Flag sections ran it).
-
-Layer: pieces.
+    default before 2026-12-16; docs/history.md's older Car-Flag results ran it).
 """
 from typing import Any
 

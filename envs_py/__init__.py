@@ -1,4 +1,2 @@
 """Python environments (gymnasium API) stepped on the host for the jitted loop.
-
-Layer: pieces.
 """

@@ -1,6 +1,6 @@
-"""Block-Picking (SPEC 5): two blocks look alike and only one can be lifted; the agent
+"""Block-Picking (docs/method.md#block-picking): two blocks look alike and only one can be lifted; the agent
 must try one and feel whether it moves. pybullet on the host (envs_py/block_picking_sim.py)
-through the bridge (cosil_jax/bridge.py), in this process or in worker processes.
+through the bridge (cosil_jax/envs/bridge.py), in this process or in worker processes.
 
 The agent observes the 84x84 height map, quantised to uint8 (HEIGHT_STEP = 0.2 m / 255,
 under 1 mm per level), followed by the holding flag and the last reward (0 or 1): 7058
@@ -12,15 +12,13 @@ and which block is movable (block_picking_sim.STATE_FIELDS); the expert reads it
 Expert (waypoints from the state, in jnp): open and go to HOVER_Z (down from the start
 at 0.2 m) while centring over the movable block, descend to GRASP_Z, close, then lift
 while holding.
-
-Layer: pieces.
 """
 import functools
 
 import jax.numpy as jnp
 
-from cosil_jax.adapters import PartiallyObserved
-from cosil_jax.bridge import HostEnv
+from cosil_jax.envs.adapters import PartiallyObserved
+from cosil_jax.envs.bridge import HostEnv
 from envs_py import block_picking_sim as sim
 from envs_py.block_picking_sim import BlockPickingSim
 

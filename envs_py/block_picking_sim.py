@@ -1,4 +1,4 @@
-"""Block-Picking's pybullet scene (SPEC 5), on the host: gymnasium-style reset/step.
+"""Block-Picking's pybullet scene (docs/method.md#block-picking), on the host: gymnasium-style reset/step.
 
 Kept free of JAX so that a worker process of envs_py/pool.py loads pybullet alone.
 
@@ -23,8 +23,6 @@ privileged state (STATE_FIELDS). Which block moves is drawn from the reset's see
 (movable="random") or alternates at every reset of an instance, as the reference
 (movable="alternate", starting with block 0); block positions and the gripper's start
 are drawn from the seed.
-
-Layer: pieces.
 """
 import numpy as np
 

@@ -1,5 +1,5 @@
-"""LunarLander-P and -V (SPEC 5): gymnasium's continuous LunarLander (Box2D), 160 steps,
-through the host bridge (cosil_jax/bridge.py).
+"""LunarLander-P and -V (docs/method.md#lunarlander-p-and-lunarlander-v): gymnasium's continuous LunarLander (Box2D), 160 steps,
+through the host bridge (cosil_jax/envs/bridge.py).
 
 The privileged state is the full 8-dim observation (x, y, vx, vy, angle, angular
 velocity, left leg contact, right leg contact). -P observes the positions
@@ -8,8 +8,6 @@ trained on the full state (`cosil train-expert configs/lunarlander_expert.yaml`)
 ships with the package; its action is computed in JAX from the privileged state. There
 is no success flag: report the return. `lunarlander` is gymnasium's own task (the full
 state, 1000 steps, no expert), for training experts on landings that take longer.
-
-Layer: pieces.
 """
 import functools
 from pathlib import Path
@@ -17,12 +15,12 @@ from typing import Optional
 
 import jax.numpy as jnp
 
-from cosil_jax.adapters import PartiallyObserved
-from cosil_jax.bridge import HostEnv
-from cosil_jax.state_expert import load_expert, packaged_expert_dir
-
+from cosil_jax.envs.adapters import PartiallyObserved
+from cosil_jax.envs.bridge import HostEnv
+from cosil_jax.envs.state_expert import load_expert, packaged_expert_dir
 from envs_py.gym_factories import LUNAR_LANDER_STEPS as MAX_EPISODE_STEPS
 from envs_py.gym_factories import lunar_lander as make_gym_env
+
 STATE_SIZE, ACTION_SIZE = 8, 2
 GYMNASIUM_STEPS = 1000  # LunarLander-v3's own limit
 POSITION_FIELDS = (0, 1, 4, 6, 7)

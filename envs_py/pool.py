@@ -1,6 +1,6 @@
 """A pool of gymnasium environment instances, stepped in worker processes.
 
-The jitted loop addresses instances by integer id (cosil_jax/bridge.py). Each call
+The jitted loop addresses instances by integer id (cosil_jax/envs/bridge.py). Each call
 handles a whole batch of ids: the pool splits it by worker, sends every worker its
 part at once and gathers the answers, so W workers step their instances in parallel.
 With num_workers = 0 the instances live in this process.
@@ -9,8 +9,6 @@ An exception inside an environment is re-raised here with the environment's mess
 and traceback; a worker that dies or stops answering is an error too, never a hang.
 Workers are daemons that also exit when their parent disappears, and `close()` (also
 run at interpreter exit) stops them.
-
-Layer: pieces.
 """
 import multiprocessing as mp
 import os

@@ -14,6 +14,7 @@ import shutil
 import tempfile
 
 import jax
+import numpy as np
 import pytest
 
 import cosil_jax as cj
@@ -28,7 +29,7 @@ def pytest_configure(config):
         config._cosil_cache_owner = True
     jax.config.update("jax_compilation_cache_dir", os.environ[CACHE_VARIABLE])
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
-    # Each `cosil` command of a test runs in one process (cosil_jax/local_processes.py),
+    # Each `cosil` command of a test runs in one process (cosil_jax/tools/local_processes.py),
     # unless the test is about the layout of several.
     os.environ["COSIL_LAYOUT"] = "one"
 
@@ -93,9 +94,7 @@ def car_flag():
 @pytest.fixture(scope="session")
 def tiny_state(tiny_cfg):
     """A TrainState of tiny_cfg's shapes (zeros), for host-side code that receives one."""
-    import numpy as np
-
-    from cosil_jax.train import train_state_template
+    from cosil_jax.training.train import train_state_template
 
     return jax.tree.map(lambda x: np.zeros(x.shape, x.dtype), train_state_template(tiny_cfg))
 
@@ -108,7 +107,7 @@ def ctrl_c_at_second_evaluation(monkeypatch) -> None:
     had been killed there. monkeypatch.undo() ends it."""
     import threading
 
-    from cosil_jax.reporting import RunReporter, TrainingInterrupted
+    from cosil_jax.tools.reporting import RunReporter, TrainingInterrupted
 
     original = RunReporter._evaluation
     first = threading.Lock()  # held by the first run's second evaluation, in case callbacks run concurrently
@@ -121,3 +120,14 @@ def ctrl_c_at_second_evaluation(monkeypatch) -> None:
         original(self, key, eval_index, record, state)
 
     monkeypatch.setattr(RunReporter, "_evaluation", evaluation)
+
+
+def assert_rows_close(path_a, path_b):
+    """Two metrics.csv files of three evaluations hold the same rows to float tolerance
+    (wall_seconds aside)."""
+    a = np.genfromtxt(path_a, delimiter=",", names=True)
+    b = np.genfromtxt(path_b, delimiter=",", names=True)
+    assert a.dtype.names == b.dtype.names and a.shape == b.shape == (3,)
+    for name in a.dtype.names:
+        if name != "wall_seconds":
+            np.testing.assert_allclose(a[name], b[name], rtol=1e-3, atol=1e-5, err_msg=name)

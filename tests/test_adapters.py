@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 import cosil_jax as cj
-from cosil_jax.networks import make_networks
-from cosil_jax.reporting import RunReporter
-from cosil_jax.state_expert import load_expert, save_expert
+from cosil_jax.envs.state_expert import load_expert, save_expert
+from cosil_jax.nets.networks import make_networks
+from cosil_jax.tools.reporting import RunReporter
 from envs_py.lunar_lander import POSITION_FIELDS, VELOCITY_FIELDS
 from tests.conftest import TINY
 
@@ -148,7 +148,7 @@ def test_time_limit_terminal_reports_the_limit_as_terminal():
     # A balanced CartPole runs to the 200-step limit. Plain, the last step is a
     # truncation (the critic bootstraps through it); with time_limit_terminal it is
     # terminal, and nothing else about the episode changes.
-    from cosil_jax.adapters import TimeLimitTerminal
+    from cosil_jax.envs.adapters import TimeLimitTerminal
 
     def run(env, key):
         def step(s, _):
@@ -164,7 +164,7 @@ def test_time_limit_terminal_reports_the_limit_as_terminal():
     assert ended[0][-1] == 1 and ended[1].max() == 0
     for a, b in zip(plain[2:], ended[2:]):
         np.testing.assert_array_equal(a, b)
-    env = cj.envs.env_from_config(cj.config.EnvConfig("lunarlander_p", {"expert": "none"}, True, True))
+    env = cj.envs.env_from_config(cj.core.config.EnvConfig("lunarlander_p", {"expert": "none"}, True, True))
     assert type(env).__name__ == "TimeLimitTerminal" and env.observation_size == 8
     env.env.env.base.close()
 
@@ -182,7 +182,7 @@ def test_lunarlander_episodes_end_at_their_step_limit(name, limit, observed):
     # a state expert can be trained on landings that end after -P/-V's 160 steps.
     env = cj.make_env(name)
     assert (env.observation_size, env.max_episode_steps, env.has_expert) == (observed, limit, name != "lunarlander")
-    assert (cj.envs.saved_expert_digest(cj.config.EnvConfig(name)) is None) == (name == "lunarlander")
+    assert (cj.envs.saved_expert_digest(cj.core.config.EnvConfig(name)) is None) == (name == "lunarlander")
 
     def run(key):
         def step(s, _):
@@ -258,7 +258,7 @@ def test_train_expert_saves_a_loadable_markovian_expert(tmp_path, capsys, monkey
 
 
 def test_the_packaged_lunarlander_expert_beats_chance_and_the_first_expert():
-    # The shipped expert (docs/RESULTS.md: mean return 122.3 over 100 episodes) acting on
+    # The shipped expert (docs/results/lunarlander.md: mean return 122.3 over 100 episodes) acting on
     # the full state through the bridge, against uniformly random actions (about -270).
     env = cj.make_env("lunarlander_p")
 

@@ -133,7 +133,7 @@ def test_only_the_movable_block_lifts_and_the_fixed_one_slips_out(scene):
 
 def test_expert_picks_the_movable_block():
     """The waypoint expert from the privileged state alone; the 200-episode rate is in
-    benchmarks/block_picking.py (docs/RESULTS.md)."""
+    benchmarks/block_picking.py (docs/results/block_picking.md)."""
     scene = sim.BlockPickingSim()
     mu = jax.jit(bp.expert_action)
     wins = 0
@@ -160,7 +160,7 @@ def _bridge_run(num_workers: int):
             a = jnp.where(use_expert, s.info["expert_action"], jax.random.uniform(k, (n, 4), minval=-1, maxval=1))
             s = jax.vmap(env.step)(s, a)
             out = (s.obs, s.reward, s.done, s.info["success"], s.info["privileged_state"])
-            s = jax.vmap(lambda d, st, kk: cj.adapters.reset_if(env, d, st, kk))(s.done > 0, s, jax.random.split(k, n))
+            s = jax.vmap(lambda d, st, kk: cj.envs.adapters.reset_if(env, d, st, kk))(s.done > 0, s, jax.random.split(k, n))
             return s, out
 
         return jax.lax.scan(step, s, jax.random.split(key, 40))[1]

@@ -7,7 +7,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from cosil_jax.bridge import SEED_RANGE, HostEnv
+from cosil_jax.envs.bridge import SEED_RANGE, HostEnv
 from envs_py.lunar_lander import MAX_EPISODE_STEPS, make_gym_env
 from envs_py.pool import EnvError, EnvPool
 

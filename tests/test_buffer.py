@@ -4,7 +4,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from cosil_jax import buffer as B
+from cosil_jax.storage import buffer as B
 
 
 def _write(buf, slot, t, value, done):

@@ -1,7 +1,7 @@
-"""Bumps-1D and Bumps-2D: MJX finger physics against the angle table derived from SPEC 5,
+"""Bumps-1D and Bumps-2D: MJX finger physics against the angle table derived from docs/method.md#bumps-1d,
 pushes, experts over every (1D) or sampled (2D) layout, encodings and time limits.
 
-The table (SPEC 5): a soft finger that moves onto a bump is deflected against the move
+The table (docs/method.md#bumps-1d): a soft finger that moves onto a bump is deflected against the move
 (left when arriving from the left, right when arriving from the right); it is neutral on
 free cells; a move blocked by the wall, or Stay, leaves it as it was. In Bumps-2D the
 bigger bump deflects past 0.2 rad (classes 0/4), the smaller one less (classes 1/3).

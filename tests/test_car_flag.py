@@ -1,4 +1,4 @@
-"""Car-Flag against the closed-form rule of SPEC 5, step by step."""
+"""Car-Flag against the closed-form rule of docs/method.md#car-flag, step by step."""
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -8,7 +8,7 @@ import cosil_jax as cj
 
 
 def closed_form(x, v, actions):
-    """SPEC 5: v <- clip(v + 0.0015 a), x <- clip(x + v), v <- 0 at the left wall moving left."""
+    """docs/method.md#car-flag: v <- clip(v + 0.0015 a), x <- clip(x + v), v <- 0 at the left wall moving left."""
     xs, vs = [], []
     for a in actions:
         a = min(max(float(a), -1.0), 1.0)

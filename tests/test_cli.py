@@ -8,8 +8,9 @@ import jax
 import numpy as np
 import pytest
 
-from cosil_jax import checkpoint, cli
-from cosil_jax.reporting import CheckpointFailed, RunReporter, TrainingDiverged
+from cosil_jax import cli
+from cosil_jax.storage import checkpoint
+from cosil_jax.tools.reporting import CheckpointFailed, RunReporter, TrainingDiverged
 from tests.conftest import TINY
 
 SETS = [f"--set={k}={v}" for k, v in TINY.items()]
@@ -91,13 +92,13 @@ def test_train_interrupt_then_eval(tmp_path, monkeypatch, capsys):
 @pytest.mark.slow
 def test_a_second_run_of_the_same_program_reuses_its_compile(tmp_path, monkeypatch):
     # The run above (Ctrl-C in its first evaluation) has left this program compiled.
-    import cosil_jax as cj
+    from cosil_jax.training import train
 
     args = ["train", "configs/car_flag/cosil.yaml", "--no-progress", *SETS]
     assert cli.main([*args, "--out", str(tmp_path / "a")]) == 0
     built = []
-    make_train = cj.make_train
-    monkeypatch.setattr(cj, "make_train", lambda *a, **k: built.append(a) or make_train(*a, **k))
+    make_train = train.make_train
+    monkeypatch.setattr(train, "make_train", lambda *a, **k: built.append(a) or make_train(*a, **k))
     assert cli.main([*args, "--out", str(tmp_path / "b")]) == 0
     assert built == []  # neither traced nor compiled again
     # The kept program's callbacks reached the second run's reporter, with the same numbers.
@@ -111,7 +112,7 @@ def test_a_second_run_of_the_same_program_reuses_its_compile(tmp_path, monkeypat
 
 def test_only_programs_that_the_config_determines_are_kept(tmp_path):
     import cosil_jax as cj
-    from cosil_jax import launch, programs
+    from cosil_jax.tools import launch, programs
 
     cfg = cj.load_config("configs/car_flag/cosil.yaml", TINY)
     one = launch.layout(1)
@@ -132,8 +133,8 @@ def test_only_programs_that_the_config_determines_are_kept(tmp_path):
 
 
 def test_a_program_left_running_by_a_second_ctrl_c_is_not_used_again():
-    from cosil_jax import programs
-    from cosil_jax.train import Reporter
+    from cosil_jax.tools import programs
+    from cosil_jax.training.train import Reporter
 
     forwarder = programs.Forwarder(progress_every=1)
     forwarder.busy.acquire()

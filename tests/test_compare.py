@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 import cosil_jax as cj
-from cosil_jax import cli, compare
+from cosil_jax import cli
+from cosil_jax.tools import compare
 from tests.conftest import TINY
 
 SETS = [f"--set={k}={v}" for k, v in TINY.items()]
@@ -150,7 +151,7 @@ def test_table_and_curves_from_hand_written_runs(tmp_path):
 
 
 def test_the_paper_list_is_its_main_comparison_with_td3_on_continuous_actions():
-    from cosil_jax.paper import paper_algorithms
+    from cosil_jax.tools.paper import paper_algorithms
 
     main = ["cosil", "bc", "dagger", "sac", "bc2sac", "bc_sac", "advisor"]
     assert paper_algorithms("bumps_1d") == paper_algorithms("minigrid_memory") == main
@@ -168,7 +169,7 @@ REFERENCE = {"car_flag": (1000, 1.0), "bumps_1d": (500, 1.0), "bumps_2d": (1000,
 @pytest.mark.parametrize("domain", sorted(REFERENCE))
 def test_budgets_keep_the_reference_rate_and_the_reference_one_is_the_configs_own(domain):
     from cosil_jax.envs import env_spec
-    from cosil_jax.paper import budget_overrides
+    from cosil_jax.tools.paper import budget_overrides
 
     iterations, rate = REFERENCE[domain]
     reference = budget_overrides(domain, "sac", "reference")
@@ -185,6 +186,11 @@ def test_budgets_keep_the_reference_rate_and_the_reference_one_is_the_configs_ow
     cfg = cj.load_config(f"configs/{domain}/cosil.yaml", reference)
     assert cfg.to_dict() == cj.load_config(f"configs/{domain}/cosil.yaml").to_dict()
     assert budget_overrides(domain, "ppo", "machine") == {}
+    # VRM takes the budget's env steps at its own rate, which every budget's period fits.
+    if not env_spec(domain).discrete:
+        vrm = budget_overrides(domain, "vrm", "machine")
+        assert vrm == {k: machine[k] for k in ("train.total_env_steps", "train.eval_every")}
+        assert cj.load_config(f"configs/{domain}/vrm.yaml", vrm).train.updates_per_step == 1.0
 
 
 def test_compare_without_algos_runs_the_paper_list_at_the_machine_budget(tmp_path, capsys):

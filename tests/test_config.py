@@ -4,7 +4,7 @@ from pathlib import Path
 import pytest
 
 import cosil_jax as cj
-from cosil_jax.config import ConfigError, parse_override
+from cosil_jax.core.config import ConfigError, parse_override
 
 
 def test_reference_settings_load():
@@ -38,7 +38,7 @@ def test_overrides_and_their_parsing():
     ({"algo.gamma": 1.5}, r"algo\.gamma must be in \[0, 1\]"),
     ({"network.rnn": "transformer"}, r"network\.rnn must be 'gru', 'lstm' or 'none'"),
     ({"network.matmul_dtype": "float16"}, r"network\.matmul_dtype must be one of float32, bfloat16"),
-    ({"algo.name": "ppo2"}, r"unknown algorithm 'ppo2'; valid: adv_on, advisor, bc, bc2sac, bc_sac, cosil, dagger, dpfrl, ppo, sac, td3"),
+    ({"algo.name": "ppo2"}, r"unknown algorithm 'ppo2'; valid: adv_on, advisor, bc, bc2sac, bc_sac, cosil, dagger, dpfrl, ppo, sac, td3, vrm"),
     ({"env.name": "cartpole"}, r"unknown environment 'cartpole'; registered: block_picking, bumps_1d, bumps_2d, car_flag"),
     ({"train.updates_per_step": 0.3}, r"whole number"),
     ({"train.eval_every": 1001, "train.num_envs": 2}, r"eval_every \(1001\) must be a multiple"),
@@ -47,7 +47,12 @@ def test_overrides_and_their_parsing():
     ({"train.buffer_size": 960, "train.num_envs": 4, "train.eval_every": 4000}, r"holds 6 episodes.*at least 2 x num_envs \(8\)"),
     ({"algo.p_bc": 1.5}, r"algo\.p_bc must be in \[0, 1\]"),
     ({"algo.policy_delay": 0}, r"algo\.policy_delay must be >= 1"),
-    ({"algo.name": "td3", "env.name": "bumps_1d"}, r"td3 is defined for continuous actions only.*valid for it: adv_on, advisor, bc"),
+    ({"algo.name": "td3", "env.name": "bumps_1d"},
+     r"td3 cannot train bumps_1d, whose actions are discrete: it is defined for continuous actions only.*"
+     r"valid for it: adv_on, advisor, bc"),
+    ({"algo.name": "vrm", "env.name": "bumps_1d"}, r"vrm cannot train bumps_1d, whose actions are discrete: VRM is SAC "
+                                                   r"on a tanh-Gaussian policy"),
+    ({"algo.name": "vrm", "algo.model_window": 0}, r"algo.model_window must be >= 1, got 0"),
     ({"env.kwargs": {"reward_requires_zones": True}}, r"car_flag has no option 'reward_requires_zones'; valid: reward_requires_zone"),
     ({"algo.divergence": "tanh"}, r"algo\.divergence must be one of pre_tanh, squashed, got 'tanh'"),
 ])
@@ -57,7 +62,7 @@ def test_bad_values_name_the_key(overrides, message):
 
 
 def test_dbar_per_reference_command_and_negative_dbar_is_valid():
-    # SPEC 2: Dbar = -te (continuous) or te (discrete) of the reference's commands.
+    # docs/method.md#cosil: Dbar = -te (continuous) or te (discrete) of the reference's commands.
     expected = {"car_flag": 1.0, "bumps_1d": 1.0, "bumps_2d": 1.0, "lunarlander_p": -1.0, "lunarlander_v": -1.0}
     for domain, dbar in expected.items():
         cfg = cj.load_config(f"configs/{domain}/cosil.yaml")

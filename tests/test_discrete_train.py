@@ -6,8 +6,9 @@ import numpy as np
 import pytest
 
 import cosil_jax as cj
-from cosil_jax import exploration, rollout
-from cosil_jax.networks import networks_for_env
+from cosil_jax.nets import exploration
+from cosil_jax.nets.networks import networks_for_env
+from cosil_jax.training import rollout
 
 from .conftest import TINY
 

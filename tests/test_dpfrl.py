@@ -1,5 +1,6 @@
 """DPFRL: the particle belief's filter, its departures from the authors' code, A2C's
-n-step returns, and the loop (cosil_jax/particle_belief.py, a2c_losses.py, dpfrl.py).
+n-step returns, and the loop (cosil_jax/nets/particle_belief.py, cosil_jax/algorithms/a2c.py,
+cosil_jax/training/dpfrl.py).
 The tests that compile the filter over sequences or the loop are in the slow tier: the
 fast tier's ten minutes have no room for them."""
 import dataclasses
@@ -11,11 +12,14 @@ import numpy as np
 import pytest
 
 import cosil_jax as cj
-from cosil_jax import dpfrl
-from cosil_jax.a2c_losses import make_a2c_loss, n_step_returns
-from cosil_jax.config import NetworkConfig
-from cosil_jax.losses import Trainable
-from cosil_jax.particle_belief import ParticleBelief, filter_step, make_belief_networks, soft_resample
+from cosil_jax.algorithms.a2c import make_a2c_loss, n_step_returns
+from cosil_jax.algorithms.actor_critic import Trainable
+from cosil_jax.algorithms.registry import get_algorithm
+from cosil_jax.core.config import NetworkConfig
+from cosil_jax.nets.particle_belief import ParticleBelief, filter_step, make_belief_networks, soft_resample
+from cosil_jax import cli
+from cosil_jax.training import dpfrl
+from tests.conftest import assert_rows_close, ctrl_c_at_second_evaluation
 
 SMALL = NetworkConfig(rnn_size=8, particles=4, mgf_features=6)
 OBS, ACTIONS = 3, 2
@@ -161,7 +165,7 @@ def test_the_training_pass_recomputes_the_collecting_beliefs():
     cfg = cj.load_config("configs/car_flag/dpfrl.yaml", TINY_DPFRL)
     env = cj.make_env("car_flag")
     networks = make_belief_networks(cfg.network, env.observation_size, env.action_size, env.discrete)
-    learner = dpfrl.make_learner(networks, cfg)
+    learner = dpfrl.make_learner(networks, cfg, get_algorithm("dpfrl"))
     state = learner.init(jax.random.PRNGKey(0))
     collector = dpfrl.init_collector(env, networks, jax.random.PRNGKey(1), 4)
     collect = jax.jit(lambda s, c, k: dpfrl.collect(env, networks, s.actor, c, k, 40))
@@ -199,6 +203,27 @@ def test_vmapped_seeds_equal_seeds_one_by_one(tiny):
         alone = jax.device_get(train(key))
         for a, b in zip(jax.tree.leaves(swept), jax.tree.leaves(alone)):
             np.testing.assert_allclose(a[i], b, rtol=2e-4, atol=6e-5)
+
+
+@pytest.mark.slow
+def test_cosil_compare_trains_dpfrl_and_continues_it_where_it_stopped(tmp_path, monkeypatch, capsys):
+    """Two vmapped seeds, three evaluations, through `cosil compare`: stopped by Ctrl-C in
+    the second evaluation, the same command continues the run, and its rows are those of
+    an uninterrupted `cosil train`."""
+    sets = [f"--set={k}={v}" for k, v in {**TINY_DPFRL, "train.total_env_steps": 480}.items()]
+    whole, cut = tmp_path / "whole", tmp_path / "cut"
+    assert cli.main(["train", "configs/car_flag/dpfrl.yaml", "--seeds", "2", "--no-progress", *sets,
+                     "--out", str(whole)]) == 0
+    command = ["compare", "car_flag", "--algos", "dpfrl", "--seeds", "2", "--no-progress", *sets, "--out", str(cut)]
+    ctrl_c_at_second_evaluation(monkeypatch)
+    assert cli.main(command) == 130
+    monkeypatch.undo()
+    capsys.readouterr()
+    assert cli.main(command) == 0
+    assert "dpfrl: continuing the unfinished run" in capsys.readouterr().out
+    for seed in (0, 1):
+        assert_rows_close(whole / f"seed_{seed}" / "metrics.csv", cut / "dpfrl" / f"seed_{seed}" / "metrics.csv")
+    assert (cut / "comparison.md").is_file()
 
 
 def test_every_domain_has_a_dpfrl_config_with_the_authors_settings():

@@ -1,4 +1,4 @@
-"""The Minigrid CNN of appendix table 3 (cosil_jax/encoders.py), the networks that use
+"""The Minigrid CNN of appendix table 3 (cosil_jax/nets/encoders.py), the networks that use
 it on uint8 views, and the compact buffer that stores them."""
 import chex
 import flax.linen as nn
@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 import cosil_jax as cj
-from cosil_jax.encoders import MinigridCNN
-from cosil_jax.networks import networks_for_env
-from cosil_jax.train import train_state_template
+from cosil_jax.nets.encoders import MinigridCNN
+from cosil_jax.nets.networks import networks_for_env
+from cosil_jax.training.train import train_state_template
 
 MEMORY = "configs/minigrid_memory/cosil.yaml"
 
@@ -112,7 +112,7 @@ class _NatureReference(nn.Module):
 @pytest.mark.slow
 def test_nature_cnn_builds_the_84x84x3_tensor_inside_and_gives_128_features():
     """Table 3's Block-Picking CNN with the Nature-DQN strides: 84 -> 20 -> 9 -> 7, 7x7x64 = 3136."""
-    from cosil_jax.encoders import NatureCNN
+    from cosil_jax.nets.encoders import NatureCNN
 
     params = NatureCNN().init(jax.random.key(0), jnp.zeros((1, 84 * 84 + 2)))["params"]
     assert params["first_kernel"].shape == (8, 8, 3, 32)

@@ -2,7 +2,7 @@
 the middle of a checkpoint save, SIGTERM, a damaged checkpoint, a second writer, a full
 disk, a dead host env worker, a NaN loss. What must survive is what was saved, and a
 killed run resumed must equal the uninterrupted one (Car-Flag runs inside XLA, so bit for
-bit). benchmarks/fault_injection.py repeats the SIGKILL at random points."""
+bit). scripts/fault_injection.py repeats the SIGKILL at random points."""
 import csv
 import json
 import os
@@ -16,9 +16,11 @@ import jax
 import numpy as np
 import pytest
 
-from cosil_jax import checkpoint, cli, resume
-from cosil_jax.train import params_template, train_state_template
-from cosil_jax.validate import load_config
+from cosil_jax import cli
+from cosil_jax.storage import checkpoint
+from cosil_jax.tools import resume
+from cosil_jax.training.train import params_template, train_state_template
+from cosil_jax.training.validate import load_config
 from tests.conftest import TINY
 
 pytestmark = pytest.mark.slow
@@ -219,7 +221,7 @@ def test_a_nan_loss_stops_the_run_at_that_update_and_names_it(tmp_path):
 
 
 def test_ctrl_c_across_the_processes_layout_then_resume_equals_one_process(tmp_path, reference):
-    # Two seeds in two pinned processes (cosil_jax/local_processes.py), stopped by Ctrl-C
+    # Two seeds in two pinned processes (cosil_jax/tools/local_processes.py), stopped by Ctrl-C
     # in the middle and resumed in that layout; seed 0 against the one-process reference.
     out = tmp_path / "two"
     process = cosil("train", CONFIG, "--seeds", "2", "--layout", "processes", "--out", str(out), "--no-progress",

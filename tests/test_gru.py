@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 from jax import lax
 
-from cosil_jax.gru import fast_sigmoid, fast_tanh, gru_scan
+from cosil_jax.nets.gru import fast_sigmoid, fast_tanh, gru_scan
 
 
 def test_fast_tanh_accuracy():

@@ -16,8 +16,8 @@ import numpy as np
 import pytest
 
 import cosil_jax as cj
-from cosil_jax import grid as grid_lib
-from cosil_jax.hyper import TRACEABLE, check_traceable
+from cosil_jax.core.hyper import TRACEABLE, check_traceable
+from cosil_jax.tools import grid as grid_lib
 from tests.conftest import TINY, ctrl_c_at_second_evaluation
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -143,7 +143,7 @@ def test_every_traceable_setting_is_a_float_field_of_algo():
     import dataclasses
     import typing
 
-    hints = typing.get_type_hints(cj.config.AlgoConfig)
-    assert {f.name for f in dataclasses.fields(cj.config.AlgoConfig)} >= set(TRACEABLE)
+    hints = typing.get_type_hints(cj.core.config.AlgoConfig)
+    assert {f.name for f in dataclasses.fields(cj.core.config.AlgoConfig)} >= set(TRACEABLE)
     assert all(hints[name] is float for name in TRACEABLE)
     check_traceable([f"algo.{name}" for name in TRACEABLE])

@@ -1,18 +1,22 @@
-"""The package reads in layers: every module names its layer in its docstring, imports
-only from its own layer or below, and no imports go round in a circle.
+"""The package reads in layers, and the layers are its folders: a module imports only from its
+own folder or a folder below it, and no imports go round in a circle.
 
-Read from the source with ast (nothing is imported), imports inside functions included.
-`from pkg import name` counts as an import of the submodule pkg.name when there is one,
-else of pkg; the implicit import of a parent package's __init__ does not count.
+Bottom to top: cosil_jax/core (types), nets, storage, envs with the domain packages
+(envs_mjx, envs_jax, envs_py), algorithms, training, tools, the public API
+(cosil_jax/__init__.py), and cli. Read from the source with ast (nothing is imported),
+imports inside functions included. `from pkg import name` counts as an import of the
+submodule pkg.name when there is one, else of pkg; the implicit import of a parent
+package's __init__ does not count.
 """
 import ast
-import re
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = ("cosil_jax", "envs_mjx", "envs_jax", "envs_py")
-LAYERS = ("types", "pieces", "losses", "assembly", "tools")  # bottom to top
-LAYER_LINE = re.compile(r"^Layer: (\w+)\.", re.MULTILINE)
+# bottom to top; the domain packages sit beside cosil_jax/envs, whose adapters they use
+LAYERS = (("core",), ("nets",), ("storage",), ("envs", "domains"), ("algorithms",), ("training",),
+          ("tools",), ("api",), ("cli",))
+DOMAIN_PACKAGES = PACKAGES[1:]
 
 
 def _modules() -> dict[str, Path]:
@@ -77,10 +81,16 @@ def find_cycle(graph: dict[str, set[str]]):
     return None
 
 
-def layer_of(path: Path) -> str:
-    docstring = ast.get_docstring(ast.parse(path.read_text())) or ""
-    match = LAYER_LINE.search(docstring)
-    return match.group(1) if match else ""
+def layer_of(module: str) -> str:
+    """The folder a module lives in: cosil_jax.nets.gru -> nets; cosil_jax itself -> api."""
+    parts = module.split(".")
+    if parts[0] in DOMAIN_PACKAGES:
+        return "domains"
+    return parts[1] if len(parts) > 1 else "api"
+
+
+def rank(layer: str) -> int:
+    return next((i for i, names in enumerate(LAYERS) if layer in names), -1)
 
 
 def test_no_import_cycles():
@@ -101,12 +111,22 @@ def test_relative_and_submodule_imports_resolve(tmp_path):
     assert _imports("pkg.a", source, modules) == {"pkg.b", "pkg"}
 
 
-def test_every_module_names_its_layer_and_imports_only_downward():
-    modules, graph = _modules(), import_graph()
-    layers = {name: layer_of(path) for name, path in modules.items()}
-    unnamed = sorted(name for name, layer in layers.items() if layer not in LAYERS)
-    assert not unnamed, f"modules without a 'Layer: <{'|'.join(LAYERS)}>.' line in their docstring: {unnamed}"
-    upward = sorted(f"{name} ({layers[name]}) imports {dep} ({layers[dep]})"
+def test_every_module_lives_in_a_layer_folder_and_imports_only_downward():
+    graph = import_graph()
+    unplaced = sorted(name for name in graph if rank(layer_of(name)) < 0)
+    assert not unplaced, f"modules outside the layer folders {[n for names in LAYERS for n in names]}: {unplaced}"
+    upward = sorted(f"{name} ({layer_of(name)}) imports {dep} ({layer_of(dep)})"
                     for name, deps in graph.items() for dep in deps
-                    if LAYERS.index(layers[dep]) > LAYERS.index(layers[name]))
+                    if rank(layer_of(dep)) > rank(layer_of(name)))
     assert not upward, "imports that go up a layer: " + "; ".join(upward)
+
+
+def test_layer_rule_catches_an_upward_import(tmp_path):
+    modules = {"cosil_jax": None, "cosil_jax.nets": None, "cosil_jax.nets.gru": None,
+               "cosil_jax.training": None, "cosil_jax.training.train": None}
+    source = tmp_path / "gru.py"
+    source.write_text("from cosil_jax.training.train import make_train\n")
+    (dep,) = _imports("cosil_jax.nets.gru", source, modules)
+    assert rank(layer_of(dep)) > rank(layer_of("cosil_jax.nets.gru"))
+    assert layer_of("envs_mjx.car_flag") == "domains" and rank("domains") == rank("envs")
+    assert layer_of("cosil_jax") == "api" and rank("cli") > rank("api") > rank("tools")

@@ -43,7 +43,7 @@ def random_policy(env, key, episodes=1000):
 # The claims are about many seeds together: one seed's outcome is close to a coin toss
 # (it learns to look first, or not at all), and the same seeds give other numbers on
 # another CPU model or release, since training amplifies float differences. 16 seeds of
-# this config (keys of PRNGKey(12345), 2026-12-21, AMD EPYC; docs/RESULTS.md, "The
+# this config (keys of PRNGKey(12345), 2026-12-21, AMD EPYC; docs/performance.md, "The
 # learning test"): success over the last three evaluations 0.45 on average (random
 # actions: 0.078), per seed from 0.00 (5 seeds) to 1.00; return -0.68 (random: -1.57);
 # final D 0.27 +- 0.13; 7 of 16 seeds above 0.7 at one of those points. Drawing 12 of

@@ -1,5 +1,5 @@
 """The local layout: one pinned process per core for several runs on a CPU
-(cosil_jax/local_processes.py). Here the choice and the supervisor, with stand-in
+(cosil_jax/tools/local_processes.py). Here the choice and the supervisor, with stand-in
 processes; tests/test_launch.py runs `cosil train` itself in this layout."""
 import os
 import signal
@@ -9,7 +9,7 @@ import time
 
 import pytest
 
-from cosil_jax import local_processes as lp
+from cosil_jax.tools import local_processes as lp
 
 
 def test_the_choice_one_process_per_core_on_a_cpu_for_several_runs(monkeypatch):

@@ -1,4 +1,4 @@
-"""SAC and COSIL losses against a hand computation of SPEC 2 on a tiny batch.
+"""SAC and COSIL losses against a hand computation of docs/method.md#cosil on a tiny batch.
 
 The networks are replaced by a stub with closed-form outputs (mean = w o, Q_i = c_i o + d_i a)
 so that every term can be computed by hand in numpy from the formulas.
@@ -11,10 +11,10 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from cosil_jax.algorithms import ALGORITHMS
-from cosil_jax.config import AlgoConfig
-from cosil_jax.batch import Batch
-from cosil_jax.losses import Targets, Trainable
+from cosil_jax.algorithms.actor_critic import Targets, Trainable
+from cosil_jax.algorithms.registry import ALGORITHMS
+from cosil_jax.core.batch import Batch
+from cosil_jax.core.config import AlgoConfig
 
 GAMMA, ALPHA = 0.9, 0.5
 
@@ -65,7 +65,7 @@ TARGET = {"c": [1.1, 1.4], "d": [0.6, 0.3]}
 
 
 def _hand(algo, batch, key, dbar=1.0, target_entropy=-1.0, per_step=False, form="pre_tanh"):
-    """SPEC 2 in plain numpy for the stub networks: the critic loss, and the actor and
+    """docs/method.md#cosil in plain numpy for the stub networks: the critic loss, and the actor and
     alpha losses (their mean, or with per_step their terms for t < n). D is taken on the
     pre-tanh mean, or on tanh(mean) with form="squashed"."""
     o = np.asarray(batch.obs)[:, 0, 0].astype(np.float64)

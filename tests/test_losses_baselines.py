@@ -11,10 +11,10 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from cosil_jax import exploration
-from cosil_jax.algorithms import ALGORITHMS
-from cosil_jax.config import AlgoConfig
-from cosil_jax.losses import Targets, Trainable
+from cosil_jax.algorithms.actor_critic import Targets, Trainable
+from cosil_jax.algorithms.registry import ALGORITHMS
+from cosil_jax.core.config import AlgoConfig
+from cosil_jax.nets import exploration
 from tests import test_losses as cont
 from tests import test_losses_discrete as disc
 

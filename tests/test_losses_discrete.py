@@ -1,4 +1,4 @@
-"""Discrete SAC and COSIL (SPEC 2, D.2) against a hand computation on a tiny batch.
+"""Discrete SAC and COSIL (docs/method.md#cosil, appendix D.2) against a hand computation on a tiny batch.
 
 Stub networks: logits_k = w_k o, Q_i(h)_k = c_i o + d_ik. The batch carries one-hot
 actions and one-hot expert actions, as the buffer stores them for discrete envs.
@@ -11,10 +11,10 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from cosil_jax.algorithms import ALGORITHMS
-from cosil_jax.config import AlgoConfig
-from cosil_jax.batch import Batch
-from cosil_jax.losses import Targets, Trainable
+from cosil_jax.algorithms.actor_critic import Targets, Trainable
+from cosil_jax.algorithms.registry import ALGORITHMS
+from cosil_jax.core.batch import Batch
+from cosil_jax.core.config import AlgoConfig
 
 GAMMA, ALPHA, A = 0.9, 0.5, 3
 PARAMS = {"w": [0.8, -0.3, 0.1], "w_il": [-0.5, 0.9, 0.2], "c": [1.5, 1.2], "d": [[0.7, -0.4, 0.2], [0.1, 0.5, -0.6]]}
@@ -66,7 +66,7 @@ def _batch(expert=(0, 2, 1, 1)):
 
 
 def _hand(algo, batch, dbar=0.4, ratio=0.7):
-    """SPEC D.2 (COSIL) and SAC-discrete in numpy."""
+    """Appendix D.2 (COSIL) and SAC-discrete in numpy."""
     o = np.asarray(batch.obs)[:, 0, 0].astype(np.float64)
     a = np.argmax(np.asarray(batch.action)[:, 0], -1)
     mu = np.argmax(np.asarray(batch.expert_action)[:, 0], -1)

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 from jax import lax
 
-from cosil_jax.lstm import lstm_scan
+from cosil_jax.nets.lstm import lstm_scan
 
 
 def reference_lstm(w_h, x_proj, h0, c0, resets):

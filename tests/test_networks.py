@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 
 import cosil_jax as cj
-from cosil_jax.losses import previous_actions
-from cosil_jax.networks import make_networks
-from cosil_jax.exploration import policy_mode
-from cosil_jax.rollout import ActorState, policy_step
+from cosil_jax.algorithms.actor_critic import previous_actions
+from cosil_jax.nets.exploration import policy_mode
+from cosil_jax.nets.networks import make_networks
+from cosil_jax.training.rollout import ActorState, policy_step
 
 
 @pytest.mark.parametrize("rnn", ["gru", "lstm", "none"])
@@ -71,7 +71,7 @@ def test_memoryless_encoder_sees_only_the_current_observation():
 
 @pytest.mark.parametrize("shape", [(128, 384), (128, 512), (384, 128), (32, 32)])
 def test_orthogonal_init_without_lapack(shape):
-    from cosil_jax.networks import orthogonal
+    from cosil_jax.nets.networks import orthogonal
 
     w = np.asarray(orthogonal(jax.random.PRNGKey(0), shape), np.float64)
     gram = w @ w.T if shape[0] <= shape[1] else w.T @ w

@@ -1,4 +1,4 @@
-"""Recurrent PPO and ADV-On (cosil_jax/on_policy.py, cosil_jax/ppo_losses.py): GAE and
+"""Recurrent PPO and ADV-On (cosil_jax/training/on_policy.py, cosil_jax/algorithms/ppo.py): GAE and
 the clipped objective against hand computations, the RNN reset at episode boundaries,
 ADV-On's weight and pi_IL gradient, and whole runs: vmapped seeds against one by one,
 and a resumed run against the uninterrupted one."""
@@ -10,13 +10,14 @@ import numpy as np
 import pytest
 
 import cosil_jax as cj
-from cosil_jax import cli, on_policy
-from cosil_jax.gru import gru_scan
-from cosil_jax.losses import Trainable
-from cosil_jax.networks import make_networks
-from cosil_jax.ppo_losses import Minibatch, clipped_surrogate, gae, make_ppo_loss
-from cosil_jax.train import _parts
-from tests.conftest import ctrl_c_at_second_evaluation
+from cosil_jax import cli
+from cosil_jax.algorithms.actor_critic import Trainable
+from cosil_jax.algorithms.ppo import Minibatch, clipped_surrogate, gae, make_ppo_loss
+from cosil_jax.nets.gru import gru_scan
+from cosil_jax.nets.networks import make_networks
+from cosil_jax.training import on_policy
+from cosil_jax.training.train import plan_run
+from tests.conftest import assert_rows_close, ctrl_c_at_second_evaluation
 
 # Bumps-1D (discrete, MJX) small enough to compile in seconds: 4 envs, rollouts of 25
 # steps (shorter than an episode, so episodes cross rollouts), 3 evaluations.
@@ -135,7 +136,8 @@ def test_a_history_across_a_reset_does_not_leak_into_the_policy(rnn):
 def rollout():
     """One collected rollout of the tiny ADV-On config, and what made it."""
     cfg = cj.load_config("configs/bumps_1d/adv_on.yaml", TINY_PPO)
-    env, networks, learner, _ = _parts(cfg)
+    plan = plan_run(cfg)
+    env, networks, learner = plan.env, plan.networks, plan.learner
     state = learner.init(jax.random.PRNGKey(0))
     collector = on_policy.init_collector(env, networks, jax.random.PRNGKey(1), cfg.train.num_envs)
     collect = jax.jit(lambda s, c, k: on_policy.collect(env, networks, s, c, k, cfg.train.steps_per_iteration))
@@ -202,7 +204,7 @@ def test_ppo_runs_vmapped_and_one_by_one_alike_and_resumes_where_it_stopped(tmp_
     assert cli.main([*common, "--seeds", "2", "--out", str(whole)]) == 0
     # Seed 1 alone, in its own compile, is the vmapped run's seed 1 to float tolerance.
     assert cli.main([*common, "--seeds", "1", "--set=seed=1", "--out", str(single)]) == 0
-    _assert_rows_close(whole / "seed_1" / "metrics.csv", single / "seed_1" / "metrics.csv")
+    assert_rows_close(whole / "seed_1" / "metrics.csv", single / "seed_1" / "metrics.csv")
     # Interrupted in its second evaluation and resumed: the same rows, to float tolerance.
     # Through the pure API one seed resumes bit for bit (as the off-policy loop); this
     # 2-seed vmapped resume differed in the last digits of policy_loss (3e-5 relative).
@@ -211,16 +213,7 @@ def test_ppo_runs_vmapped_and_one_by_one_alike_and_resumes_where_it_stopped(tmp_
     monkeypatch.undo()
     assert cli.main(["resume", str(cut), "--no-progress"]) == 0
     for seed in (0, 1):
-        _assert_rows_close(whole / f"seed_{seed}" / "metrics.csv", cut / f"seed_{seed}" / "metrics.csv")
-
-
-def _assert_rows_close(path_a, path_b):
-    a = np.genfromtxt(path_a, delimiter=",", names=True)
-    b = np.genfromtxt(path_b, delimiter=",", names=True)
-    assert a.dtype.names == b.dtype.names and a.shape == b.shape == (3,)
-    for name in a.dtype.names:
-        if name != "wall_seconds":
-            np.testing.assert_allclose(a[name], b[name], rtol=1e-3, atol=1e-5, err_msg=name)
+        assert_rows_close(whole / f"seed_{seed}" / "metrics.csv", cut / f"seed_{seed}" / "metrics.csv")
 
 
 def test_every_domain_has_the_table_2_on_policy_configs():

@@ -3,8 +3,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from cosil_jax.gru import gru_scan
-from cosil_jax.precision import matmul
+from cosil_jax.nets.gru import gru_scan
+from cosil_jax.nets.precision import matmul
 
 
 def rounded(x):

@@ -1,12 +1,12 @@
 """`cosil render`'s frames for every domain: the state expert's episode (no network to
 compile), drawn by the domain's own renderer, with the panel below."""
+import jax
 import numpy as np
 import pytest
-import jax
 
 import cosil_jax as cj
-from cosil_jax import render
-from cosil_jax.networks import networks_for_env
+from cosil_jax.nets.networks import networks_for_env
+from cosil_jax.tools import render
 
 DOMAINS = ["car_flag", "bumps_1d", "bumps_2d", "minigrid_memory", "minigrid_crossing", "block_picking",
            "lunarlander_p"]

@@ -10,9 +10,12 @@ import pytest
 import yaml
 
 import cosil_jax as cj
-from cosil_jax import checkpoint, cli, resume
-from cosil_jax.reporting import TrainingInterrupted
-from cosil_jax.train import Reporter, TrainState, train_state_template
+from cosil_jax import cli
+from cosil_jax.cli import run_dirs
+from cosil_jax.storage import checkpoint
+from cosil_jax.tools import resume
+from cosil_jax.tools.reporting import TrainingInterrupted
+from cosil_jax.training.train import Reporter, TrainState, train_state_template
 from tests.conftest import TINY, ctrl_c_at_second_evaluation
 
 THREE_EVALS = {**TINY, "train.total_env_steps": 480}
@@ -129,14 +132,14 @@ def test_cli_resume_after_ctrl_c_equals_an_uninterrupted_run(tmp_path, monkeypat
 def _expert_copy(tmp_path, name):
     import shutil
 
-    from cosil_jax.state_expert import packaged_expert_dir
+    from cosil_jax.envs.state_expert import packaged_expert_dir
 
     # shutil.copy gives the copies new modification times: the digest must not read them.
     return Path(shutil.copytree(packaged_expert_dir("lunarlander"), tmp_path / name, copy_function=shutil.copy))
 
 
 def test_the_expert_digest_follows_the_saved_weights_and_config_not_their_place(tmp_path):
-    from cosil_jax.state_expert import expert_digest, packaged_expert_dir
+    from cosil_jax.envs.state_expert import expert_digest, packaged_expert_dir
 
     packaged = expert_digest(packaged_expert_dir("lunarlander"))
     copy = _expert_copy(tmp_path, "copy")
@@ -154,7 +157,7 @@ def test_the_expert_digest_follows_the_saved_weights_and_config_not_their_place(
 
 def test_a_run_of_another_saved_expert_is_neither_resumed_nor_reused(tmp_path, capsys):
     """Replacing the packaged expert mid-run must not silently train the rest with the
-    new one (it happened by hand once, docs/RESULTS.md)."""
+    new one (it happened by hand once, docs/reliability.md)."""
     cfg = cj.load_config("configs/lunarlander_p/cosil.yaml")
     run_dir = tmp_path / "cosil"
     run_dir.mkdir()
@@ -168,14 +171,14 @@ def test_a_run_of_another_saved_expert_is_neither_resumed_nor_reused(tmp_path, c
     assert cli.main(["resume", str(run_dir)]) == 2
     assert "was trained with another state expert (sha256 000000000000 in run.json" in capsys.readouterr().err
     with pytest.raises(cj.ConfigError, match="another state expert"):
-        cli._run_status(run_dir, cfg, 1)  # what compare and train-expert ask before reusing a run
+        run_dirs.run_status(run_dir, cfg, 1)  # what compare and train-expert ask before reusing a run
     assert {p: p.read_bytes() for p in run_dir.rglob("*") if p.is_file()} == written
 
     # The expert it was trained with, or a run written before digests were kept: accepted.
     current = cj.envs.saved_expert_digest(cfg.env)
     for record in ({"seeds": [0], "expert_sha256": current}, {"seeds": [0]}):
         (run_dir / "run.json").write_text(json.dumps({**record, "rules": resume.RULES}))
-        assert cli._run_status(run_dir, cfg, 1) == "unfinished"
+        assert run_dirs.run_status(run_dir, cfg, 1) == "unfinished"
     # Recurrent SAC never reads mu(s): its runs record no expert, and no expert change stops
     # them, not even one whose run.json has a digest (written before SAC stopped recording one).
     assert resume.expert_digest_of_run(cfg) == current
@@ -183,7 +186,7 @@ def test_a_run_of_another_saved_expert_is_neither_resumed_nor_reused(tmp_path, c
     assert resume.expert_digest_of_run(sac) is None
     (run_dir / "config.yaml").write_text(yaml.safe_dump(sac.to_dict(), sort_keys=False))
     (run_dir / "run.json").write_text(json.dumps({"seeds": [0], "expert_sha256": "0" * 64}))
-    assert cli._run_status(run_dir, sac, 1) == "unfinished"
+    assert run_dirs.run_status(run_dir, sac, 1) == "unfinished"
 
 
 @pytest.mark.parametrize("config,refused", [
@@ -205,17 +208,17 @@ def test_a_run_under_older_task_rules_is_neither_resumed_nor_reused(tmp_path, ca
     (run_dir / "run.json").write_text(json.dumps(old))  # written before "rules" was kept
     written = {p: p.read_bytes() for p in run_dir.rglob("*") if p.is_file()}
     if refused is None:
-        assert cli._run_status(run_dir, cfg, 1) == "unfinished"
+        assert run_dirs.run_status(run_dir, cfg, 1) == "unfinished"
     else:
         assert cli.main(["resume", str(run_dir)]) == 2
         err = capsys.readouterr().err
         assert "was trained under the rules before 2026-12-16" in err and refused in err
         with pytest.raises(cj.ConfigError, match=refused):
-            cli._run_status(run_dir, cfg, 1)  # what compare asks before reusing a run
+            run_dirs.run_status(run_dir, cfg, 1)  # what compare asks before reusing a run
         assert {p: p.read_bytes() for p in run_dir.rglob("*") if p.is_file()} == written
     # Recorded under today's rules: accepted.
     (run_dir / "run.json").write_text(json.dumps({**old, "rules": resume.RULES}))
-    assert cli._run_status(run_dir, cfg, 1) == "unfinished"
+    assert run_dirs.run_status(run_dir, cfg, 1) == "unfinished"
 
 
 def test_a_missing_expert_directory_is_named_before_anything_is_written(tmp_path, capsys):
@@ -238,3 +241,21 @@ def test_a_deliberate_stop_prints_no_callback_traceback(error, logged, caplog):
         jax.block_until_ready(jax.jit(lambda x: jax.debug.callback(raise_it, x) or x)(1.0))
     failed = [r for r in caplog.records if "jax.debug.callback failed" in r.getMessage()]
     assert bool(failed) == logged
+
+
+@pytest.mark.slow
+def test_a_run_directory_written_before_the_layer_folders_still_resumes(tmp_path, capsys):
+    """tests/data/run_before_the_layer_folders: a tiny Car-Flag COSIL run (TINY, 480 env
+    steps, 3 evaluations) written by the package when its modules were flat (commit
+    e297403), stopped by Ctrl-C in its second evaluation."""
+    import shutil
+
+    run = Path(shutil.copytree(Path(__file__).parent / "data" / "run_before_the_layer_folders", tmp_path / "run"))
+    before = _rows(run / "seed_0" / "metrics.csv")
+    assert cli.main(["resume", str(run), "--no-progress"]) == 0
+    assert "2 of 3 evaluations done" in capsys.readouterr().out
+    after = _rows(run / "seed_0" / "metrics.csv")
+    assert len(after) == 3 and after[:2] == before
+    assert float(after[2]["env_steps"]) == 800 and np.isfinite(float(after[2]["train/critic_loss"]))
+    assert checkpoint.all_steps(run / "seed_0" / "checkpoints") == [480, 640, 800]
+    assert (run / "summary.json").is_file() and not (run / "seed_0" / "resume").exists()

@@ -1,5 +1,5 @@
-"""One writer per run directory (cosil_jax/run_lock.py) and what run.json records of the
-machine and packages (cosil_jax/provenance.py)."""
+"""One writer per run directory (cosil_jax/tools/run_lock.py) and what run.json records of the
+machine and packages (cosil_jax/tools/provenance.py)."""
 import json
 import os
 import subprocess
@@ -8,13 +8,13 @@ from importlib import metadata
 
 import pytest
 
-from cosil_jax import provenance, run_lock
+from cosil_jax.tools import provenance, run_lock
 
 
 def test_a_live_holder_is_named_and_refused_and_a_dead_ones_lock_is_taken_over(tmp_path, capsys):
     # A real second process holds the lock, as a running `cosil train` does.
     holder = subprocess.Popen(
-        [sys.executable, "-c", "import sys, time; from cosil_jax import run_lock\n"
+        [sys.executable, "-c", "import sys, time; from cosil_jax.tools import run_lock\n"
          f"with run_lock.held({str(tmp_path)!r}):\n    print('held', flush=True); time.sleep(600)"],
         stdout=subprocess.PIPE, text=True)
     try:

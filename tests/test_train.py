@@ -5,10 +5,11 @@ import numpy as np
 import pytest
 
 import cosil_jax as cj
-from cosil_jax.learner import make_learner
-from cosil_jax.batch import Batch
-from cosil_jax.networks import make_networks
-from cosil_jax.train import run_shape
+from cosil_jax.algorithms.registry import get_algorithm
+from cosil_jax.core.batch import Batch
+from cosil_jax.nets.networks import make_networks
+from cosil_jax.training.learner import make_learner
+from cosil_jax.training.train import run_shape
 
 
 def test_metrics_record_every_evaluation(tiny_cfg, tiny_out):
@@ -53,7 +54,7 @@ def _learner_and_batch(buckets, lengths, packs=1, algo="cosil", discrete=False):
         "train.pack_buckets": packs, "train.batch_size": len(lengths), "algo.name": algo})
     actions = 3 if discrete else 1
     networks = make_networks(cfg.network, 3, actions, discrete, il_head=algo == "advisor")
-    learner = make_learner(networks, cfg, 160)
+    learner = make_learner(networks, cfg, get_algorithm(cfg.algo.name), 160)
     k = jax.random.PRNGKey(0)
     n = len(lengths)
     if discrete:
@@ -85,7 +86,7 @@ def test_length_buckets_equal_full_padding(lengths):
 
 
 @pytest.mark.parametrize("algo,discrete", [
-    ("cosil", False),  # the fast tier's test of cosil_jax/packing.py
+    ("cosil", False),  # the fast tier's test of cosil_jax/nets/packing.py
     pytest.param("td3", False, marks=pytest.mark.slow), pytest.param("advisor", True, marks=pytest.mark.slow)])
 def test_packed_rows_equal_full_padding(algo, discrete):
     """Per-step layers on the valid rows only (train.pack_buckets) give the update of
@@ -105,7 +106,7 @@ def test_packed_rows_equal_full_padding(algo, discrete):
 
 
 def test_valid_rows_and_per_step_by_hand():
-    from cosil_jax.packing import per_step, valid_rows
+    from cosil_jax.nets.packing import per_step, valid_rows
 
     # T = 3 rows, B = 2 episodes of 1 and 0 transitions: rows (t, b) = (0, 0), (0, 1),
     # (1, 0) are valid, flat t * 2 + b = 0, 1, 2; the fourth slot pads with 6.
@@ -142,7 +143,7 @@ def test_td3_delays_actor_and_target_updates():
     cfg = cj.load_config("configs/car_flag/cosil.yaml", {
         "algo.name": "td3", "network.rnn_size": 8, "network.head_sizes": [8], "train.length_buckets": 1})
     networks = make_networks(cfg.network, 3, 1)
-    learner = make_learner(networks, cfg, 160)
+    learner = make_learner(networks, cfg, get_algorithm(cfg.algo.name), 160)
     _, state, batch = _learner_and_batch(1, [5, 30])
     state = learner.init(jax.random.PRNGKey(0))
     update = jax.jit(learner.update)

@@ -2,7 +2,7 @@
 # per-step weight w = exp(-advisor_alpha D(mu, pi_IL)) (no gradient through w), actor loss
 # w D(mu, pi) + (1 - w) L_SAC. Paper grid (for ADV-On): alpha in {4, 8, 16, 32}; the
 # reference's off-policy default 20.
-# Block-Picking (SPEC 5) with the reference settings (SPEC 4-5): gamma 0.99, lr 3e-4,
+# Block-Picking (docs/method.md#block-picking) with the reference settings (docs/method.md#settings): gamma 0.99, lr 3e-4,
 # alpha lr 1e-3, batch 32 episodes, GRU(128), action embedding FC(4, 16), 0.2 updates
 # per env step, buffer 1e5 transitions, 10 evaluation episodes; 2000 episodes of at most
 # 50 steps (100k env steps). The observation (84x84 height map, holding flag, last

@@ -1,6 +1,6 @@
 # BC: the COIL objective D(mu(s), pi(h)) (appendix eq. 10) on the agent's own replayed
 # histories; no critic, no alpha. The learner acts with its deterministic policy.
-# Block-Picking (SPEC 5) with the reference settings (SPEC 4-5): gamma 0.99, lr 3e-4,
+# Block-Picking (docs/method.md#block-picking) with the reference settings (docs/method.md#settings): gamma 0.99, lr 3e-4,
 # alpha lr 1e-3, batch 32 episodes, GRU(128), action embedding FC(4, 16), 0.2 updates
 # per env step, buffer 1e5 transitions, 10 evaluation episodes; 2000 episodes of at most
 # 50 steps (100k env steps). The observation (84x84 height map, holding flag, last

@@ -1,7 +1,7 @@
 # DAgger: the BC loss on the states the learner visits; while collecting, each step is the
 # expert's with probability beta, which falls linearly from 1 to 0 over the first
 # dagger_decay_fraction of the env steps (then the learner acts alone).
-# Block-Picking (SPEC 5) with the reference settings (SPEC 4-5): gamma 0.99, lr 3e-4,
+# Block-Picking (docs/method.md#block-picking) with the reference settings (docs/method.md#settings): gamma 0.99, lr 3e-4,
 # alpha lr 1e-3, batch 32 episodes, GRU(128), action embedding FC(4, 16), 0.2 updates
 # per env step, buffer 1e5 transitions, 10 evaluation episodes; 2000 episodes of at most
 # 50 steps (100k env steps). The observation (84x84 height map, holding flag, last

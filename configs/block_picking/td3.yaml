@@ -1,8 +1,8 @@
-# Recurrent TD3 (SPEC 3): exploration noise 0.1, target policy smoothing noise 0.2
+# Recurrent TD3 (docs/method.md#baselines): exploration noise 0.1, target policy smoothing noise 0.2
 # clipped to 0.5, actor and target updates every 2 critic updates. Continuous actions only.
 # The shared settings are those of sac.yaml in this folder:
 # Recurrent SAC (no expert), target entropy -|A|.
-# Block-Picking (SPEC 5) with the reference settings (SPEC 4-5): gamma 0.99, lr 3e-4,
+# Block-Picking (docs/method.md#block-picking) with the reference settings (docs/method.md#settings): gamma 0.99, lr 3e-4,
 # alpha lr 1e-3, batch 32 episodes, GRU(128), action embedding FC(4, 16), 0.2 updates
 # per env step, buffer 1e5 transitions, 10 evaluation episodes; 2000 episodes of at most
 # 50 steps (100k env steps). The observation (84x84 height map, holding flag, last

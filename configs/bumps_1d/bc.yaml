@@ -1,10 +1,10 @@
 # BC: the COIL objective D(mu(s), pi(h)) (appendix eq. 10) on the agent's own replayed
 # histories; no critic, no alpha. The learner acts with its deterministic policy.
 # The shared settings are those of sac.yaml in this folder:
-# SAC-discrete on Bumps-1D with the reference settings (SPEC 4): gamma 0.9, lr 3e-4,
+# SAC-discrete on Bumps-1D with the reference settings (docs/method.md#settings): gamma 0.9, lr 3e-4,
 # alpha lr 1.0e-3, target entropy beta log|A| with beta 0.7, batch 32 episodes, GRU(128),
 # one update per env step.
-# The reference budget is 500 episodes (at most 100 steps each); issue 3 asks for success within 50000 env steps.
+# The reference budget is 500 episodes (at most 100 steps each); this budget is about 50000 env steps.
 env:
   name: bumps_1d
 network:

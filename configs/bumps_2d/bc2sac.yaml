@@ -2,10 +2,10 @@
 # throughout), then SAC. Paper grid (appendix G.2): p_BC in {0.1, 0.2, ..., 0.9}; the
 # reference's default 0.1.
 # The shared settings are those of sac.yaml in this folder:
-# SAC-discrete on Bumps-2D with the reference settings (SPEC 4): gamma 0.9, lr 3e-4,
+# SAC-discrete on Bumps-2D with the reference settings (docs/method.md#settings): gamma 0.9, lr 3e-4,
 # alpha lr 3.0e-4, target entropy beta log|A| with beta 0.7, batch 32 episodes, GRU(128),
 # one update per env step.
-# The reference budget is 1000 episodes (at most 100 steps each); issue 3 asks for success within 100000 env steps.
+# The reference budget is 1000 episodes (at most 100 steps each); this budget is about 100000 env steps.
 env:
   name: bumps_2d
 network:

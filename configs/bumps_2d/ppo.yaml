@@ -1,5 +1,5 @@
 # Recurrent PPO on bumps_2d (appendix table 2): 16 envs, rollouts of the maximum episode
-# length (100 steps), GAE lambda 0.95, GRU(128), the obs/action encoders of SPEC 4.
+# length (100 steps), GAE lambda 0.95, GRU(128), the obs/action encoders of docs/method.md#settings.
 # Ours (the table leaves them open): clip 0.2, 4 epochs of 4 minibatches of whole env
 # sequences, lr 3e-4, value coefficient 0.5, entropy coefficient 0.01, gradient norm
 # 0.5; gamma as this folder's sac.yaml. 99200 env steps, near sac.yaml's budget.

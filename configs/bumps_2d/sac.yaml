@@ -1,7 +1,7 @@
-# SAC-discrete on Bumps-2D with the reference settings (SPEC 4): gamma 0.9, lr 3e-4,
+# SAC-discrete on Bumps-2D with the reference settings (docs/method.md#settings): gamma 0.9, lr 3e-4,
 # alpha lr 3.0e-4, target entropy beta log|A| with beta 0.7, batch 32 episodes, GRU(128),
 # one update per env step.
-# The reference budget is 1000 episodes (at most 100 steps each); issue 3 asks for success within 100000 env steps.
+# The reference budget is 1000 episodes (at most 100 steps each); this budget is about 100000 env steps.
 env:
   name: bumps_2d
 network:

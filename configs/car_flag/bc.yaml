@@ -1,7 +1,7 @@
 # BC: the COIL objective D(mu(s), pi(h)) (appendix eq. 10) on the agent's own replayed
 # histories; no critic, no alpha. The learner acts with its deterministic policy.
 # The shared settings are those of sac.yaml in this folder:
-# Recurrent SAC on Car-Flag with the reference settings (SPEC 4): gamma 0.9, lr 1e-3,
+# Recurrent SAC on Car-Flag with the reference settings (docs/method.md#settings): gamma 0.9, lr 1e-3,
 # alpha lr 1e-3, target entropy -|A|, batch 32 episodes, GRU(128), one update per env step.
 # The reference budget is 1000 episodes of at most 160 steps; here 160k env steps.
 env:

@@ -1,7 +1,7 @@
 # BC+SAC: w_BC * BC + (1 - w_BC) * SAC actor loss at every update. Paper grid
 # (appendix G.2): w_BC in {0.1, 0.2, ..., 0.9}; the reference's default 0.5.
 # The shared settings are those of sac.yaml in this folder:
-# Recurrent SAC on Car-Flag with the reference settings (SPEC 4): gamma 0.9, lr 1e-3,
+# Recurrent SAC on Car-Flag with the reference settings (docs/method.md#settings): gamma 0.9, lr 1e-3,
 # alpha lr 1e-3, target entropy -|A|, batch 32 episodes, GRU(128), one update per env step.
 # The reference budget is 1000 episodes of at most 160 steps; here 160k env steps.
 env:

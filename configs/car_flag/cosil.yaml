@@ -1,4 +1,4 @@
-# COSIL on Car-Flag with the reference settings (SPEC 4): gamma 0.9, lr 1e-3,
+# COSIL on Car-Flag with the reference settings (docs/method.md#settings): gamma 0.9, lr 1e-3,
 # alpha lr 1e-3, Dbar 1.0, batch 32 episodes, GRU(128), one update per env step.
 # The reference budget is 1000 episodes of at most 160 steps; here 160k env steps.
 env:
@@ -20,7 +20,7 @@ algo:
   autotune_alpha: true
   # D on the pre-tanh mean, (mu(s) - m(h))^2, as the reference; `squashed` takes tanh(m).
   divergence: pre_tanh
-  Dbar: 1.0  # the reference's target_entropy -1.0 (SPEC 2): alpha falls while D < 1
+  Dbar: 1.0  # the reference's target_entropy -1.0 (docs/method.md#cosil): alpha falls while D < 1
 train:
   total_env_steps: 160000
   num_envs: 1

@@ -1,4 +1,4 @@
-# Recurrent SAC on Car-Flag with the reference settings (SPEC 4): gamma 0.9, lr 1e-3,
+# Recurrent SAC on Car-Flag with the reference settings (docs/method.md#settings): gamma 0.9, lr 1e-3,
 # alpha lr 1e-3, target entropy -|A|, batch 32 episodes, GRU(128), one update per env step.
 # The reference budget is 1000 episodes of at most 160 steps; here 160k env steps.
 env:

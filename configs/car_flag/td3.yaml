@@ -1,7 +1,7 @@
-# Recurrent TD3 (SPEC 3): exploration noise 0.1, target policy smoothing noise 0.2
+# Recurrent TD3 (docs/method.md#baselines): exploration noise 0.1, target policy smoothing noise 0.2
 # clipped to 0.5, actor and target updates every 2 critic updates. Continuous actions only.
 # The shared settings are those of sac.yaml in this folder:
-# Recurrent SAC on Car-Flag with the reference settings (SPEC 4): gamma 0.9, lr 1e-3,
+# Recurrent SAC on Car-Flag with the reference settings (docs/method.md#settings): gamma 0.9, lr 1e-3,
 # alpha lr 1e-3, target entropy -|A|, batch 32 episodes, GRU(128), one update per env step.
 # The reference budget is 1000 episodes of at most 160 steps; here 160k env steps.
 env:

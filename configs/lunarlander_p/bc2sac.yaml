@@ -2,9 +2,9 @@
 # throughout), then SAC. Paper grid (appendix G.2): p_BC in {0.1, 0.2, ..., 0.9}; the
 # reference's default 0.1.
 # The shared settings are those of sac.yaml in this folder:
-# Recurrent SAC on LunarLander-P (SPEC 5): observes the positions (x, y, angle, leg contacts);
+# Recurrent SAC on LunarLander-P (docs/method.md#lunarlander-p-and-lunarlander-v): observes the positions (x, y, angle, leg contacts);
 # the privileged state is the full 8-dim observation, the expert the packaged SAC policy.
-# Reference settings (SPEC 4): gamma 0.99, lr 3e-4, alpha lr 3e-4, batch 32
+# Reference settings (docs/method.md#settings): gamma 0.99, lr 3e-4, alpha lr 3e-4, batch 32
 # episodes, GRU(128), 0.2 updates per env step; 500 iterations of one 160-step episode
 # (80k env steps). Five env steps per iteration make 0.2 a whole update.
 env:

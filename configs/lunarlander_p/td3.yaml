@@ -1,9 +1,9 @@
-# Recurrent TD3 (SPEC 3): exploration noise 0.1, target policy smoothing noise 0.2
+# Recurrent TD3 (docs/method.md#baselines): exploration noise 0.1, target policy smoothing noise 0.2
 # clipped to 0.5, actor and target updates every 2 critic updates. Continuous actions only.
 # The shared settings are those of sac.yaml in this folder:
-# Recurrent SAC on LunarLander-P (SPEC 5): observes the positions (x, y, angle, leg contacts);
+# Recurrent SAC on LunarLander-P (docs/method.md#lunarlander-p-and-lunarlander-v): observes the positions (x, y, angle, leg contacts);
 # the privileged state is the full 8-dim observation, the expert the packaged SAC policy.
-# Reference settings (SPEC 4): gamma 0.99, lr 3e-4, alpha lr 3e-4, batch 32
+# Reference settings (docs/method.md#settings): gamma 0.99, lr 3e-4, alpha lr 3e-4, batch 32
 # episodes, GRU(128), 0.2 updates per env step; 500 iterations of one 160-step episode
 # (80k env steps). Five env steps per iteration make 0.2 a whole update.
 env:

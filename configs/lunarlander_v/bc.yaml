@@ -1,9 +1,9 @@
 # BC: the COIL objective D(mu(s), pi(h)) (appendix eq. 10) on the agent's own replayed
 # histories; no critic, no alpha. The learner acts with its deterministic policy.
 # The shared settings are those of sac.yaml in this folder:
-# Recurrent SAC on LunarLander-V (SPEC 5): observes the velocities (vx, vy, angular velocity, leg contacts);
+# Recurrent SAC on LunarLander-V (docs/method.md#lunarlander-p-and-lunarlander-v): observes the velocities (vx, vy, angular velocity, leg contacts);
 # the privileged state is the full 8-dim observation, the expert the packaged SAC policy.
-# Reference settings (SPEC 4): gamma 0.99, lr 3e-4, alpha lr 3e-4, batch 32
+# Reference settings (docs/method.md#settings): gamma 0.99, lr 3e-4, alpha lr 3e-4, batch 32
 # episodes, GRU(128), 0.2 updates per env step; 500 iterations of one 160-step episode
 # (80k env steps). Five env steps per iteration make 0.2 a whole update.
 env:

@@ -1,6 +1,6 @@
-# COSIL on LunarLander-V (SPEC 5): observes the velocities (vx, vy, angular velocity, leg contacts);
+# COSIL on LunarLander-V (docs/method.md#lunarlander-p-and-lunarlander-v): observes the velocities (vx, vy, angular velocity, leg contacts);
 # the privileged state is the full 8-dim observation, the expert the packaged SAC policy.
-# Reference settings (SPEC 4): gamma 0.99, lr 3e-4, alpha lr 3e-4, Dbar -1.0, batch 32
+# Reference settings (docs/method.md#settings): gamma 0.99, lr 3e-4, alpha lr 3e-4, Dbar -1.0, batch 32
 # episodes, GRU(128), 0.2 updates per env step; 500 iterations of one 160-step episode
 # (80k env steps). Five env steps per iteration make 0.2 a whole update.
 env:
@@ -22,7 +22,7 @@ algo:
   autotune_alpha: true
   # D on the pre-tanh mean, (mu(s) - m(h))^2, as the reference; `squashed` takes tanh(m).
   divergence: pre_tanh
-  # The reference's command sets target_entropy 1.0, i.e. Dbar = -1.0 (SPEC 2): D >= 0
+  # The reference's command sets target_entropy 1.0, i.e. Dbar = -1.0 (docs/method.md#cosil): D >= 0
   # never reaches it, so alpha rises at every update and the imitation weight only grows.
   Dbar: -1.0
 train:

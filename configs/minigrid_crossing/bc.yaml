@@ -2,12 +2,12 @@
 # histories; no critic, no alpha. The learner acts with its deterministic policy.
 # The shared settings are those of sac.yaml in this folder:
 # SAC-discrete on Minigrid-Crossing (S9N1, as MiniGrid-SimpleCrossingS9N1-v0) with the
-# discrete-domain settings of this project (Bumps-2D's, SPEC 4) but gamma 0.99, lr 3e-4,
+# discrete-domain settings of this project (Bumps-2D's, docs/method.md#settings) but gamma 0.99, lr 3e-4,
 # alpha lr 3.0e-4, target entropy beta log|A| with beta 0.7, batch 32 episodes, GRU(128),
 # one update per env step.
 # gamma 0.99, not Bumps' 0.9: the reward comes 15-30 steps after the look that earns it
 # (0.9^25 = 0.07 would leave little of it). The view goes through the CNN of appendix
-# table 3 (cosil_jax/encoders.py). Budget: 100k env steps (1000 episodes of at most 100).
+# table 3 (cosil_jax/nets/encoders.py). Budget: 100k env steps (1000 episodes of at most 100).
 env:
   name: minigrid_crossing
   kwargs:

@@ -1,5 +1,5 @@
-# DPFRL on minigrid_crossing: A2C on a discriminative particle-filter belief (cosil_jax/dpfrl.py,
-# cosil_jax/particle_belief.py) with the settings of its authors' code and the COSIL
+# DPFRL on minigrid_crossing: A2C on a discriminative particle-filter belief (cosil_jax/training/dpfrl.py,
+# cosil_jax/nets/particle_belief.py) with the settings of its authors' code and the COSIL
 # appendix: K = 30 particles of 128 units, MGF aggregation to 256 features, soft
 # resampling alpha 0.9, observation and action embeddings of 64, the domain's CNN (minigrid_cnn);
 # 16 envs, 5-step returns, gamma 0.99, RMSprop lr 3e-4, gradient norm 0.5, value

@@ -1,13 +1,20 @@
 #!/usr/bin/env python3
 """The paper's main comparison as one table, computed from the records under docs/data/.
 
-    python3 docs/data/paper_table.py            # writes docs/data/paper_table.md
+    python3 docs/data/paper_table.py            # rewrites the table in the three files below
     python3 docs/data/paper_table.py --add Bumps-1D cosil runs/b1d_ref/cosil
 
+It writes docs/data/paper_table.md, and the part between the markers
+<!-- paper table: made by docs/data/paper_table.py --> and <!-- end of the paper table -->
+of docs/results.md (with the commands that made the records) and of README.md (without
+them); links are relative to each file. Running it again changes nothing.
+
 Each cell: the last row of every seed's metrics.csv (eval/success, or eval/return on
-LunarLander), mean ± std over the seeds (population std, as most of RESULTS.md's tables), then
+LunarLander), mean ± std over the seeds (population std, as the results pages' tables), then
 (env steps of that row, train.updates_per_step, number of seeds) and a link to the record.
-Only runs under the current task rules (docs/RESULTS.md, "Read this first") are listed.
+Only runs under the current task rules (docs/results.md, "Task rules") are listed.
+Checks: every MANIFEST folder exists, every command of COMMANDS appears verbatim on its
+domain's page (PAGES), and that page links to the record.
 `--add DOMAIN ALGO FOLDER` (repeatable, FOLDER relative to the repository root) adds or
 replaces one manifest entry without editing this file: e.g. the Bumps-1D runs at one
 update per env step in runs/b1d_ref/{cosil,bc,dagger}, once finished (better: copy them
@@ -21,6 +28,10 @@ DOMAINS = ["Car-Flag", "Bumps-1D", "Bumps-2D", "Minigrid-Memory", "Minigrid-Cros
            "LunarLander-P", "LunarLander-V", "Block-Picking"]
 ALGOS = {"cosil": "COSIL", "bc": "BC", "dagger": "DAgger", "sac": "SAC", "bc2sac": "BC2SAC",
          "bc_sac": "BC+SAC", "advisor": "ADVISOR", "td3": "TD3"}
+PAGES = {"Car-Flag": "car_flag.md", "Bumps-1D": "bumps_1d.md", "Bumps-2D": "bumps_2d.md",
+         "Minigrid-Memory": "minigrid_memory.md", "Minigrid-Crossing": "minigrid_crossing.md",
+         "LunarLander-P": "lunarlander.md", "LunarLander-V": "lunarlander.md",
+         "Block-Picking": "block_picking.md"}                 # under docs/results/
 RETURN = {"LunarLander-P", "LunarLander-V"}                   # mean return; the rest success
 DISCRETE = {"Bumps-1D", "Bumps-2D", "Minigrid-Memory", "Minigrid-Crossing"}  # SAC = SAC-discrete
 
@@ -43,49 +54,55 @@ MANIFEST = {
     ("LunarLander-V", "sac"): "lunarlander_v_80k_sac",       # per-seed files as metrics_seed_<s>.csv
 }
 # Cells with no record that are not simply "no run yet".
-WHY = {("LunarLander-P", "sac"): "ran (80.8k), record lost"}  # RESULTS: "per-evaluation curves ... were lost"
+WHY = {("LunarLander-P", "sac"): "ran (80.8k), record lost"}  # docs/results/lunarlander.md, "Recurrent SAC"
 
 # The state expert's own score on each task (same metric as the row), and where it comes from.
 EXPERT = {
     "Car-Flag": "0.50",           # exact: succeeds iff green is on the right, a fair coin (envs_mjx/car_flag.py);
-                                  # measured 0.486 / 1000 and 0.491 / 4000 episodes (RESULTS "The expert under the
-                                  # zone rule"; tests/test_car_flag.py::test_expert_succeeds_in_half_the_episodes)
-    "Bumps-1D": "0.825",          # exact over the reset distribution, 0.8248 (RESULTS "Bumps-1D")
-    "Bumps-2D": "0.077",          # exact, 13/168 (RESULTS "Bumps-2D"; 0.081 over 4000 episodes)
+                                  # measured 0.486 / 1000 and 0.491 / 4000 episodes (docs/results/car_flag.md, "The
+                                  # expert"; tests/test_car_flag.py::test_expert_succeeds_in_half_the_episodes)
+    "Bumps-1D": "0.825",          # exact over the reset distribution, 0.8248 (docs/results/bumps_1d.md, "The task")
+    "Bumps-2D": "0.077",          # exact, 13/168 (docs/results/bumps_2d.md, "The task"; 0.081 over 4000 episodes)
     "Minigrid-Memory": "1.00 on S13; S7 not measured",  # BFS expert 200/200 layouts, S13 only
                                   # (tests/test_minigrid.py::test_expert_succeeds_in_every_layout); records are S7
-    "Minigrid-Crossing": "1.00",  # BFS expert 200/200 layouts, S9N1 (same test; RESULTS "Conformance")
+    "Minigrid-Crossing": "1.00",  # BFS expert 200/200 layouts, S9N1 (same test; docs/results/minigrid_crossing.md)
     "LunarLander-P": "120.4",     # packaged expert on the full state, within the 160-step limit, 50 episodes
-    "LunarLander-V": "120.4",     # (RESULTS "What 160 steps allow"); its 122.3 is expert.json's 100 episodes
-    "Block-Picking": "1.00",      # waypoint expert, 200 of 200 episodes (RESULTS "Block-Picking", benchmarks/block_picking.py)
+    "LunarLander-V": "120.4",     # (docs/results/lunarlander.md, "What 160 steps allow"); its 122.3 is expert.json's 100
+    "Block-Picking": "1.00",      # waypoint expert, 200 of 200 episodes (docs/results/block_picking.md, benchmarks/block_picking.py)
 }
 
-# Record folder -> the command(s) that made it, quoted from RESULTS.md (each checked below).
+# Record folder -> the command(s) that made it, quoted from its domain's page under docs/results/
+# (each checked below). Fragments in parentheses or starting with # are notes, quoted as they are.
 C = {
-    "cf_ref": "cosil compare car_flag --algos cosil,bc,sac --seeds 4 --no-progress --set train.total_env_steps=10000 --set train.eval_every=1000 --out runs/car_flag_reference",
     "b1d": "cosil compare bumps_1d --algos cosil,bc,sac --seeds 4 --no-progress --set train.num_envs=4 --set train.updates_per_step=0.25 --set train.eval_every=2400 --set train.total_env_steps=9600 --out runs/compare_bumps_1d_rule16",
-    "b2d": "cosil compare bumps_2d --algos cosil,bc,sac --seeds 4 --no-progress --set train.num_envs=4 --set train.updates_per_step=0.25 --set train.eval_every=5000 --set train.total_env_steps=50000 --out runs/compare_bumps_2d",
-    "mem": "cosil compare minigrid_memory --algos cosil --seeds 4 --no-progress --set env.kwargs.size=7 --set train.pack_buckets=2 --set train.num_envs=4 --set train.updates_per_step=0.25 --set train.eval_every=2500 --set train.total_env_steps=20000 --out runs/mem7i_cosil",
+    "mem": "cosil compare minigrid_memory --algos {a} --seeds 4 --no-progress --set env.kwargs.size=7 --set train.pack_buckets=2 --set train.num_envs=4 --set train.updates_per_step=0.25 --set train.eval_every=2500 --set train.total_env_steps=20000 --out runs/mem7i_{a}",
+    "cf_ref": "cosil compare car_flag --algos {a} --seeds 4 --no-progress --set train.total_env_steps=10000 --set train.eval_every=1000 --out runs/ref_{a}",
 }
-MEM_NOTE = "# the same with --algos bc --out runs/mem7i_bc, and --algos sac --out runs/mem7i_sac"
 COMMANDS = {
-    "car_flag_2026-12-16/reference/cosil": ["bash benchmarks/car_flag_reference.sh 10000 runs/car_flag_reference"],
-    "car_flag_2026-12-16/reference/bc": [C["cf_ref"], "(`--algos bc` and `--algos sac`, out directories `runs/ref_bc` and `runs/ref_sac`, otherwise the command above)"],
-    **{f"car_flag_2026-12-16/compare/{a}": ["bash benchmarks/compare.sh car_flag 10000 runs/compare_car_flag_zone"]
+    "car_flag_2026-12-16/reference/cosil": ["bash scripts/car_flag_reference.sh 10000 runs/car_flag_reference"],
+    "car_flag_2026-12-16/reference/bc": [C["cf_ref"].format(a="bc")],
+    "car_flag_2026-12-16/reference/sac": [C["cf_ref"].format(a="sac")],
+    **{f"car_flag_2026-12-16/compare/{a}": ["bash scripts/compare.sh car_flag 10000 runs/compare_car_flag_zone"]
        for a in ("dagger", "bc2sac", "bc_sac", "advisor", "td3")},
     **{f"bumps_1d_2026-12-16/compare/{a}": [C["b1d"]] for a in ("cosil", "bc", "sac")},
     "bumps_2d_2026-12-17/u1/cosil": ["cosil compare bumps_2d --algos cosil --seeds 4 --no-progress --set train.num_envs=4 --set train.updates_per_step=1.0 --set train.pack_buckets=2 --set train.eval_every=2500 --set train.total_env_steps=50000 --out runs/b2d_u1"],
-    "bumps_2d_2026-12-17/bc": [C["b2d"], "# BC beside it on the other core: the same with --algos bc --out runs/compare_bumps_2d_bc"],
+    "bumps_2d_2026-12-17/bc": ["cosil compare bumps_2d --algos bc --seeds 4 --no-progress --set train.num_envs=4 --set train.updates_per_step=0.25 --set train.eval_every=5000 --set train.total_env_steps=50000 --out runs/compare_bumps_2d_bc"],
     "bumps_2d_2026-12-17/sac": ["cosil compare bumps_2d --algos sac --seeds 4 --no-progress --set train.num_envs=4 --set train.updates_per_step=0.25 --set train.pack_buckets=2 --set train.eval_every=2500 --set train.total_env_steps=50000 --out runs/b2d_sac"],
-    "minigrid_memory_s7_2026-12-17/im2col/cosil": [C["mem"]],
-    "minigrid_memory_s7_2026-12-17/im2col/bc": [C["mem"], MEM_NOTE],
-    "minigrid_memory_s7_2026-12-17/im2col/sac": [C["mem"], MEM_NOTE],
+    **{f"minigrid_memory_s7_2026-12-17/im2col/{a}": [C["mem"].format(a=a)] for a in ("cosil", "bc", "sac")},
     "minigrid_crossing_2026-12-18/cross1_cosil": ["cosil train configs/minigrid_crossing/cosil.yaml --seeds 2 --no-progress --set train.num_envs=4 --set train.updates_per_step=0.25 --set train.pack_buckets=2 --set train.eval_every=2500 --set train.total_env_steps=10000 --out runs/cross1_cosil"],
     "lunarlander_p_dbar-1_2026-12-16": ["cosil train configs/lunarlander_p/cosil.yaml --seeds 4 --set train.total_env_steps=40000 --set train.eval_every=2000 --out runs/lunarlander_p_dbar-1", "cosil resume runs/lunarlander_p_dbar-1"],
     "lunarlander_v_dbar-1_2026-12-21/llv_dbar-1": ["cosil train configs/lunarlander_v/cosil.yaml --seeds 4 --no-progress --set train.total_env_steps=20000 --set train.eval_every=2000 --out runs/llv_dbar-1"],
     "lunarlander_v_80k_sac": ["cosil compare lunarlander_v --algos sac --seeds 4 --no-progress --set train.total_env_steps=80000 --set train.eval_every=2000 --out runs/lunarlander_80k/lunarlander_v"],
 }
-COMMANDS["car_flag_2026-12-16/reference/sac"] = COMMANDS["car_flag_2026-12-16/reference/bc"]
+
+
+def page_text(domain: str) -> str:
+    """The domain's results page, whitespace collapsed and backslash continuations joined."""
+    path = os.path.join(DOCS, "results", PAGES[domain])
+    if not os.path.exists(path):
+        print(f"warning: {os.path.relpath(path, ROOT)} is missing")
+        return ""
+    return re.sub(r"\s+", " ", re.sub(r"\\\n\s*#?", " ", open(path).read()))
 
 
 def train_setting(folder, key):
@@ -114,14 +131,15 @@ def cell(folder, metric):
             f"({k}, {ups:g}/step, {len(finals)} s)")
 
 
-def table(folders: dict, link_base: str, results: str, with_commands: bool = True) -> str:
+def table(folders: dict, link_base: str, with_commands: bool = True) -> str:
     """The table (and the commands of its records), with links relative to link_base."""
     head = ["domain"] + [ALGOS[a] + (" (SAC-discrete on discrete)" if a == "sac" else "") for a in ALGOS] + ["expert"]
     lines = ["| " + " | ".join(head) + " |", "|" + " --- |" * len(head)]
     cmds = []
     for d in DOMAINS:
         metric = "eval/return" if d in RETURN else "eval/success"
-        row, by_cmd = [f"{d} ({'return' if d in RETURN else 'success'})"], {}
+        page = os.path.join(DOCS, "results", PAGES[d])
+        row, by_cmd = [f"[{d}]({os.path.relpath(page, link_base)}) ({'return' if d in RETURN else 'success'})"], {}
         for a in ALGOS:
             f = folders.get((d, a))
             if f:
@@ -132,10 +150,10 @@ def table(folders: dict, link_base: str, results: str, with_commands: bool = Tru
                 if frags:
                     text = " ".join(("" if q[0] in "(#" or q is frags[0] else "then ") + (q if "`" in q else f"`{q}`")
                                     for q in frags)
-                    missing = [q for q in frags if q not in results]
+                    missing = [q for q in frags if q not in page_text(d)]
                     if missing:
-                        text += " (not found verbatim in RESULTS.md)"
-                        print("not in RESULTS.md:", missing)
+                        text += f" (not found verbatim in docs/results/{PAGES[d]})"
+                        print(f"not in docs/results/{PAGES[d]}:", missing)
                 by_cmd.setdefault(text, []).append(ALGOS[a])
             elif a == "td3" and d in DISCRETE:
                 row.append("n/a (discrete actions)")
@@ -151,13 +169,26 @@ def table(folders: dict, link_base: str, results: str, with_commands: bool = Tru
             ("\n\nThe commands that made the records:\n\n" + "\n".join(cmds) if with_commands else "") + "\n")
 
 
+def check_manifest(folders: dict) -> None:
+    """Every record folder exists, and its domain's page links to it."""
+    for (d, a), f in folders.items():
+        if not os.path.isdir(f):
+            raise SystemExit(f"error: the record of {d} {a} is missing: {os.path.relpath(f, ROOT)}")
+        page = os.path.join(DOCS, "results", PAGES[d])
+        link = os.path.relpath(f, os.path.dirname(page))
+        if os.path.exists(page) and link not in open(page).read():
+            print(f"warning: docs/results/{PAGES[d]} does not link to {link}")
+
+
 def replace_between_markers(path: str, text: str) -> None:
     """Puts text between the <!-- paper table --> markers of a markdown file."""
     start, end = "<!-- paper table: made by docs/data/paper_table.py -->\n", "<!-- end of the paper table -->"
-    page = open(path).read()
+    page = open(path).read() if os.path.exists(path) else ""
     if start in page and end in page:
         page = page[: page.index(start) + len(start)] + text + page[page.index(end):]
         open(path, "w").write(page)
+    else:
+        print(f"warning: no paper-table markers in {os.path.relpath(path, ROOT)}")
 
 
 if __name__ == "__main__":
@@ -166,9 +197,9 @@ if __name__ == "__main__":
     args = ap.parse_args()
     folders = {key: os.path.join(DATA, f) for key, f in MANIFEST.items()}
     folders.update({(d, a): os.path.join(ROOT, f) for d, a, f in args.add})
-    results = re.sub(r"\s+", " ", re.sub(r"\\\n\s*#?", " ", open(os.path.join(DOCS, "RESULTS.md")).read()))
-    text = table(folders, DOCS, results)
-    open(os.path.join(DATA, "paper_table.md"), "w").write(text)
-    replace_between_markers(os.path.join(DOCS, "RESULTS.md"), text)
-    replace_between_markers(os.path.join(ROOT, "README.md"), table(folders, ROOT, results, with_commands=False))
+    check_manifest(folders)
+    text = table(folders, DOCS)
+    open(os.path.join(DATA, "paper_table.md"), "w").write(table(folders, DATA))
+    replace_between_markers(os.path.join(DOCS, "results.md"), text)
+    replace_between_markers(os.path.join(ROOT, "README.md"), table(folders, ROOT, with_commands=False))
     print(text)

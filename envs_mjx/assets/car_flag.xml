@@ -1,6 +1,6 @@
 <!-- Car-Flag: a unit-mass car on a frictionless rail, driven by one motor.
      timestep 1 with the semi-implicit Euler integrator gives exactly
-     v' = v + 0.0015 a, x' = x + v' (SPEC 5, Car-Flag). The speed and position
+     v' = v + 0.0015 a, x' = x + v' (docs/method.md#car-flag). The speed and position
      limits are applied by the environment each step (envs_mjx/car_flag.py). -->
 <mujoco model="car_flag">
   <option timestep="1" integrator="Euler" gravity="0 0 0"/>

@@ -1,0 +1,104 @@
+"""What a Car-Flag policy does at each saved checkpoint of a run: how often it visits the
+blue zone, how often it then reaches green, its Gaussian's log-std and mean, beside the
+training alpha and D that metrics.csv recorded at the same evaluation.
+
+    python scripts/car_flag_diagnostics.py RUN_DIR [RUN_DIR ...] [--episodes 200]
+
+Deterministic episodes (the policy's mode, as in evaluation) from reset key 0, the same
+episodes for every checkpoint. Per seed and checkpoint it prints: success, the fraction
+of episodes that visit the zone, success among those that visit, the mean log-std and
+the mean |pre-tanh mean| over the steps before the episode ends, and D on those steps.
+"""
+import argparse
+import csv
+import json
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+
+import cosil_jax as cj
+from cosil_jax.algorithms.divergence import divergence
+from cosil_jax.algorithms.registry import get_algorithm
+from cosil_jax.envs import env_from_config
+from cosil_jax.nets.exploration import policy_mode
+from cosil_jax.storage import checkpoint
+from cosil_jax.training.rollout import initial_actor_state, policy_step
+from cosil_jax.training.train import networks_for, params_template
+from envs_mjx.car_flag import ZONE_CENTER, ZONE_HALF_WIDTH
+
+
+def make_probe(cfg, num_episodes: int):
+    env = env_from_config(cfg.env)
+    networks = networks_for(cfg, env, get_algorithm(cfg.algo.name))
+    form = cfg.algo.divergence
+
+    def probe(actor_params, key):
+        state = jax.vmap(env.reset)(jax.random.split(key, num_episodes))
+        actor = initial_actor_state(networks, num_episodes)
+
+        def step(carry, _):
+            state, actor, alive, visited, success = carry
+            outs = {}
+
+            def choose(out):
+                outs["out"] = out
+                return policy_mode(networks, out)  # deterministic, as in evaluation
+
+            action, actor = policy_step(networks, actor_params, actor, state.obs, choose)
+            mean, log_std = outs["out"]
+            d = divergence(state.info["expert_action"], mean, form)
+            record = (alive, log_std[:, 0], jnp.abs(mean[:, 0]), d)
+            state = jax.vmap(env.step)(state, action)
+            x = state.pipeline_state.qpos[:, 0]
+            visited = visited | ((jnp.abs(x - ZONE_CENTER) <= ZONE_HALF_WIDTH) & (alive > 0))
+            success = jnp.maximum(success, alive * state.info["success"])
+            alive = alive * (1.0 - state.done)
+            return (state, actor, alive, visited, success), record
+
+        init = (state, actor, jnp.ones(num_episodes), jnp.zeros(num_episodes, bool), jnp.zeros(num_episodes))
+        (_, _, _, visited, success), (alive, log_std, abs_mean, d) = jax.lax.scan(
+            step, init, None, length=env.max_episode_steps)
+        steps = jnp.sum(alive)
+
+        def over_steps(x):
+            return jnp.sum(alive * x) / steps
+
+        visits = jnp.mean(visited)
+        return {
+            "success": jnp.mean(success),
+            "zone_visits": visits,
+            "success_if_visited": jnp.sum(success * visited) / jnp.maximum(jnp.sum(visited), 1),
+            "log_std": over_steps(log_std),
+            "abs_mean": over_steps(abs_mean),
+            "D": over_steps(d),
+        }
+
+    return jax.jit(probe)
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("runs", nargs="+")
+    parser.add_argument("--episodes", type=int, default=200)
+    args = parser.parse_args()
+    for run in map(Path, args.runs):
+        cfg = cj.load_config(run / "config.yaml")
+        probe, template = make_probe(cfg, args.episodes), params_template(cfg)
+        print(f"## {run} ({cfg.algo.name}, D {cfg.algo.divergence}, {cfg.network.rnn})")
+        print("| seed | env steps | success | zone visits | success if visited | log-std | abs mean | D | train alpha | train D |")
+        print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+        for seed in json.loads((run / "run.json").read_text())["seeds"]:
+            rows = {float(r["env_steps"]): r for r in csv.DictReader(open(run / f"seed_{seed}" / "metrics.csv"))}
+            directory = run / f"seed_{seed}" / "checkpoints"
+            for step in checkpoint.all_steps(directory):
+                params = checkpoint.restore(directory, template, step=step)
+                m = {k: float(v) for k, v in probe(params["actor"], jax.random.PRNGKey(0)).items()}
+                row = rows.get(float(step), {})
+                train = [f"{float(row[k]):.3f}" if row.get(k) else "-" for k in ("train/alpha", "train/divergence")]
+                print(f"| {seed} | {step} | {m['success']:.2f} | {m['zone_visits']:.2f} | {m['success_if_visited']:.2f} "
+                      f"| {m['log_std']:.2f} | {m['abs_mean']:.2f} | {m['D']:.3f} | {train[0]} | {train[1]} |")
+
+
+if __name__ == "__main__":
+    main()
