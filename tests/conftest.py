@@ -131,3 +131,16 @@ def assert_rows_close(path_a, path_b):
     for name in a.dtype.names:
         if name != "wall_seconds":
             np.testing.assert_allclose(a[name], b[name], rtol=1e-3, atol=1e-5, err_msg=name)
+
+
+def stop_and_continue(command: list, algo: str, monkeypatch, capsys) -> None:
+    """Runs a `cosil compare` command that Ctrl-C stops in its second evaluation, then the
+    same command, which continues the unfinished run of `algo`."""
+    from cosil_jax import cli
+
+    ctrl_c_at_second_evaluation(monkeypatch)
+    assert cli.main(command) == 130
+    monkeypatch.undo()
+    capsys.readouterr()
+    assert cli.main(command) == 0
+    assert f"{algo}: continuing the unfinished run" in capsys.readouterr().out

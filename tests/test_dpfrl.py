@@ -19,7 +19,7 @@ from cosil_jax.core.config import NetworkConfig
 from cosil_jax.nets.particle_belief import ParticleBelief, filter_step, make_belief_networks, soft_resample
 from cosil_jax import cli
 from cosil_jax.training import dpfrl
-from tests.conftest import assert_rows_close, ctrl_c_at_second_evaluation
+from tests.conftest import assert_rows_close, stop_and_continue
 
 SMALL = NetworkConfig(rnn_size=8, particles=4, mgf_features=6)
 OBS, ACTIONS = 3, 2
@@ -215,12 +215,7 @@ def test_cosil_compare_trains_dpfrl_and_continues_it_where_it_stopped(tmp_path, 
     assert cli.main(["train", "configs/car_flag/dpfrl.yaml", "--seeds", "2", "--no-progress", *sets,
                      "--out", str(whole)]) == 0
     command = ["compare", "car_flag", "--algos", "dpfrl", "--seeds", "2", "--no-progress", *sets, "--out", str(cut)]
-    ctrl_c_at_second_evaluation(monkeypatch)
-    assert cli.main(command) == 130
-    monkeypatch.undo()
-    capsys.readouterr()
-    assert cli.main(command) == 0
-    assert "dpfrl: continuing the unfinished run" in capsys.readouterr().out
+    stop_and_continue(command, "dpfrl", monkeypatch, capsys)
     for seed in (0, 1):
         assert_rows_close(whole / f"seed_{seed}" / "metrics.csv", cut / "dpfrl" / f"seed_{seed}" / "metrics.csv")
     assert (cut / "comparison.md").is_file()

@@ -16,7 +16,7 @@ from cosil_jax.core.config import NetworkConfig
 from cosil_jax.nets.variational_model import Gaussian, VariationalModel, filter_sequence, init_model, initial_carry
 from cosil_jax import cli
 from cosil_jax.training import vrm
-from tests.conftest import assert_rows_close, ctrl_c_at_second_evaluation
+from tests.conftest import assert_rows_close, stop_and_continue
 
 SMALL = NetworkConfig(vrm_rnn_size=8, vrm_latent=3, vrm_features=6)
 OBS, ACTIONS, T, B = 4, 2, 12, 3
@@ -234,11 +234,6 @@ def test_vmapped_seeds_equal_seeds_one_by_one_and_compare_continues_a_stopped_ru
     header = (whole / "seed_0" / "metrics.csv").read_text().splitlines()[0].split(",")
     assert {"train/actor_loss", "train/critic_loss", "train/klm_loss"} <= set(header)
     command = ["compare", "car_flag", "--algos", "vrm", "--seeds", "2", "--no-progress", *sets, "--out", str(cut)]
-    ctrl_c_at_second_evaluation(monkeypatch)
-    assert cli.main(command) == 130
-    monkeypatch.undo()
-    capsys.readouterr()
-    assert cli.main(command) == 0
-    assert "vrm: continuing the unfinished run" in capsys.readouterr().out
+    stop_and_continue(command, "vrm", monkeypatch, capsys)
     for seed in (0, 1):
         assert_rows_close(whole / f"seed_{seed}" / "metrics.csv", cut / "vrm" / f"seed_{seed}" / "metrics.csv")
