@@ -86,6 +86,7 @@ def test_padding_changes_neither_the_loss_nor_its_gradient():
             np.testing.assert_allclose(g, h, rtol=1e-5, atol=1e-7)
 
 
+@pytest.mark.slow
 def test_a_burn_in_that_covers_the_prefix_equals_filtering_it_and_a_shorter_one_restarts():
     model, params = _model()
     prev_actions, xs, noise = _rows()
@@ -112,6 +113,26 @@ def test_a_burn_in_that_covers_the_prefix_equals_filtering_it_and_a_shorter_one_
     grad = np.asarray(jax.grad(loss)(xs))
     for b, s in enumerate(start):
         assert np.all(grad[:s, b] == 0) and np.any(grad[s:s + 4, b] != 0) and np.all(grad[s + 4:, b] == 0)
+
+
+def test_windows_by_hand():
+    """Episodes of 2 and 9 transitions (3 and 10 rows) in 12 rows, windows of 4 rows after
+    a burn-in of up to 3: the short episode's window is the whole of it from row 0."""
+    key = jax.random.PRNGKey(0)
+    windows = vrm.choose_windows(key, jnp.array([2, 9]), 12, window=4, burn_in=3)
+    start = np.asarray(windows.start)
+    assert start[0] == 0 and 0 <= start[1] <= 10 - 4
+    loss = np.zeros((12, 2))
+    loss[0:3, 0] = 1
+    loss[start[1]:start[1] + 4, 1] = 1
+    np.testing.assert_array_equal(windows.loss, loss)
+    np.testing.assert_array_equal(np.argmax(np.asarray(windows.resets), 0), [0, max(start[1] - 3, 0)])
+    np.testing.assert_array_equal(np.argmax(np.asarray(windows.stops), 0), start)
+    np.testing.assert_array_equal(np.asarray(windows.resets).sum(0), [1, 1])
+    # Starts are drawn uniformly among the 7 that fit.
+    many = vrm.choose_windows(key, jnp.full((7000,), 9), 12, window=4, burn_in=3).start
+    counts = np.bincount(np.asarray(many), minlength=7)
+    assert counts.shape == (7,) and counts.min() > 850
 
 
 def test_vrm_refuses_discrete_actions_with_the_reason():
