@@ -163,7 +163,7 @@ TINY_VRM = {"network.rnn_size": 16, "network.obs_embed": 16, "network.head_sizes
 @pytest.mark.slow
 def test_the_negative_elbo_falls_on_one_batch_and_a_copying_env_is_learnt():
     """A toy env whose observation is the previous action, o_t = a_{t-1}: after training,
-    the prior alone (which sees a_{t-1}, not x_t) predicts x_t far better than chance."""
+    the prior alone (which sees a_{t-1}, not x_t) predicts x_t near exactly."""
     model, params = _model(obs=ACTIONS)
     key_a, key_train = jax.random.split(jax.random.PRNGKey(2))
     actions = jax.random.uniform(key_a, (T, 16, ACTIONS), minval=-1.0, maxval=1.0)
@@ -180,16 +180,17 @@ def test_the_negative_elbo_falls_on_one_batch_and_a_copying_env_is_learnt():
         return optax.apply_updates(p, updates), opt, value
 
     opt, losses = optimiser.init(params), []
-    for k in jax.random.split(key_train, 600):
+    for k in jax.random.split(key_train, 5000):
         params, opt, value = step(params, opt, k)
         losses.append(float(value))
     assert np.mean(losses[-20:]) < np.mean(losses[:20]) - 2.0
     filtered, _ = filter_sequence(model, params, prev_actions, xs, initial_carry(SMALL, (16,)),
                                   jnp.zeros((T, 16, SMALL.vrm_latent)))
     predicted = model.apply(params, filtered.d_prev, filtered.prior.mean, method=VariationalModel.decode).mean
-    # Measured (2026-12-22): mean error 0.21 against 0.45 for predicting 0 after 600 updates;
-    # the posterior, which sees x_t, carries most of the reconstruction at this size.
-    assert float(jnp.mean(jnp.abs(predicted - xs))) < 0.6 * float(jnp.mean(jnp.abs(xs)))
+    # Measured (2026-12-22): the mean error is 0.21 up to ~2,500 updates, while the posterior
+    # (which sees x_t) carries the reconstruction; then the KL term moves it into the prior:
+    # 0.022 at 3,000 and 0.010 at 4,000 updates, against 0.45 for predicting 0.
+    assert float(jnp.mean(jnp.abs(predicted - xs))) < 0.05
 
 
 @pytest.mark.slow
