@@ -12,6 +12,8 @@ from typing import NamedTuple, Optional, Sequence
 
 import numpy as np
 
+from cosil_jax.envs import env_spec
+
 
 class RunRecord(NamedTuple):
     name: str
@@ -24,8 +26,6 @@ class RunRecord(NamedTuple):
 
 def metric_for(env_name: str) -> str:
     """'success' for domains with a success flag, else 'return'."""
-    from cosil_jax.envs import env_spec
-
     return "success" if getattr(env_spec(env_name), "reports_success", True) else "return"
 
 

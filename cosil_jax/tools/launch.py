@@ -14,11 +14,14 @@ When the run count is not a multiple of the device count, the run axis is padded
 copies of the last run under unused keys and run ids; the reporter ignores their
 callbacks and their results are dropped.
 """
+import os
 from typing import NamedTuple, Optional
 
 import jax
 import jax.numpy as jnp
 import numpy as np
+
+from cosil_jax.core.config import ConfigError
 
 AXIS = "runs"
 
@@ -109,8 +112,6 @@ def initialize_distributed(coordinator: Optional[str], num_processes: Optional[i
     coordinator's host:port, the process count and this process's index (flags, or the
     environment variables JAX_COORDINATOR_ADDRESS, JAX_NUM_PROCESSES, JAX_PROCESS_ID).
     Nothing to do when none is set. On CPUs the hosts' collectives go over gloo."""
-    import os
-
     coordinator = coordinator or os.environ.get("JAX_COORDINATOR_ADDRESS")
     num_processes = num_processes or _int_env("JAX_NUM_PROCESSES")
     process_id = process_id if process_id is not None else _int_env("JAX_PROCESS_ID")
@@ -118,8 +119,6 @@ def initialize_distributed(coordinator: Optional[str], num_processes: Optional[i
     if not any(given):
         return
     if not all(given):
-        from cosil_jax.core.config import ConfigError
-
         raise ConfigError("a multi-host run needs all of --coordinator HOST:PORT, --num-processes N and "
                           "--process-id I (or JAX_COORDINATOR_ADDRESS, JAX_NUM_PROCESSES, JAX_PROCESS_ID); "
                           f"got coordinator={coordinator}, num_processes={num_processes}, process_id={process_id}")
@@ -131,8 +130,6 @@ def initialize_distributed(coordinator: Optional[str], num_processes: Optional[i
 
 
 def _int_env(name: str) -> Optional[int]:
-    import os
-
     value = os.environ.get(name)
     return None if value in (None, "") else int(value)
 

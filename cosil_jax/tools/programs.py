@@ -14,6 +14,7 @@ from typing import Callable, Optional
 
 import yaml
 
+from cosil_jax import envs
 from cosil_jax.core.config import Config
 from cosil_jax.tools import launch
 from cosil_jax.training import train
@@ -47,8 +48,6 @@ _lock = threading.Lock()
 
 
 def _key(cfg: Config, start_eval: int, progress_every: int, lay: launch.Layout) -> Optional[tuple]:
-    from cosil_jax import envs
-
     if not envs.is_builtin_in_xla(cfg.env.name):
         return None
     config = yaml.safe_dump(cfg.to_dict(), sort_keys=True)
