@@ -27,13 +27,17 @@ DOCS, ROOT = os.path.dirname(DATA), os.path.dirname(os.path.dirname(DATA))
 DOMAINS = ["Car-Flag", "Bumps-1D", "Bumps-2D", "Minigrid-Memory", "Minigrid-Crossing",
            "LunarLander-P", "LunarLander-V", "Block-Picking"]
 ALGOS = {"cosil": "COSIL", "bc": "BC", "dagger": "DAgger", "sac": "SAC", "bc2sac": "BC2SAC",
-         "bc_sac": "BC+SAC", "advisor": "ADVISOR", "td3": "TD3"}
+         "bc_sac": "BC+SAC", "advisor": "ADVISOR", "td3": "TD3",
+         # the paper's other baselines: on-policy (at their own budgets) and model-based
+         "ppo": "PPO", "adv_on": "ADV-On", "dpfrl": "DPFRL", "vrm": "VRM"}
 PAGES = {"Car-Flag": "car_flag.md", "Bumps-1D": "bumps_1d.md", "Bumps-2D": "bumps_2d.md",
          "Minigrid-Memory": "minigrid_memory.md", "Minigrid-Crossing": "minigrid_crossing.md",
          "LunarLander-P": "lunarlander.md", "LunarLander-V": "lunarlander.md",
          "Block-Picking": "block_picking.md"}                 # under docs/results/
 RETURN = {"LunarLander-P", "LunarLander-V"}                   # mean return; the rest success
 DISCRETE = {"Bumps-1D", "Bumps-2D", "Minigrid-Memory", "Minigrid-Crossing"}  # SAC = SAC-discrete
+CONTINUOUS_ONLY, DISCRETE_ONLY = {"td3", "vrm"}, {"adv_on"}  # the others' configs are refused there
+ON_POLICY = {"ppo", "adv_on", "dpfrl"}  # their cells say "on-policy", not an update rate
 
 # (domain, algorithm) -> record folder under docs/data/. Where several current records
 # exist, the one at the highest update rate / largest budget (Car-Flag: the reference's 1
@@ -52,7 +56,15 @@ MANIFEST = {
     ("LunarLander-P", "cosil"): "lunarlander_p_dbar-1_2026-12-16",
     ("LunarLander-V", "cosil"): "lunarlander_v_dbar-1_2026-12-21/llv_dbar-1",
     ("LunarLander-V", "sac"): "lunarlander_v_80k_sac",       # per-seed files as metrics_seed_<s>.csv
+    # PPO and DPFRL at PPO's budget; VRM with its own update rate (1 SAC update per env step)
+    **{("Car-Flag", a): f"dpfrl_car_flag_2026-12-22/{a}" for a in ("ppo", "dpfrl")},
+    **{("Bumps-1D", a): f"dpfrl_bumps_1d_2026-12-22/{a}" for a in ("ppo", "dpfrl")},
+    **{("Minigrid-Memory", a): f"dpfrl_minigrid_memory_2026-12-22/{a}" for a in ("ppo", "dpfrl")},
+    ("Bumps-1D", "adv_on"): "bumps_1d_2026-12-16/on_policy/adv_on",  # the appendix's table 2 settings
+    ("Car-Flag", "vrm"): "vrm_car_flag_2026-12-22/vrm",
 }
+# Words added to a cell's note, where its record differs from the row's task.
+NOTE = {("Minigrid-Memory", "ppo"): "S13", ("Minigrid-Memory", "dpfrl"): "S13"}
 # Cells with no record that are not simply "no run yet".
 WHY = {("LunarLander-P", "sac"): "ran (80.8k), record lost"}  # docs/results/lunarlander.md, "Recurrent SAC"
 
@@ -92,6 +104,12 @@ COMMANDS = {
     "minigrid_crossing_2026-12-18/cross1_cosil": ["cosil train configs/minigrid_crossing/cosil.yaml --seeds 2 --no-progress --set train.num_envs=4 --set train.updates_per_step=0.25 --set train.pack_buckets=2 --set train.eval_every=2500 --set train.total_env_steps=10000 --out runs/cross1_cosil"],
     "lunarlander_p_dbar-1_2026-12-16": ["cosil train configs/lunarlander_p/cosil.yaml --seeds 4 --set train.total_env_steps=40000 --set train.eval_every=2000 --out runs/lunarlander_p_dbar-1", "cosil resume runs/lunarlander_p_dbar-1"],
     "lunarlander_v_dbar-1_2026-12-21/llv_dbar-1": ["cosil train configs/lunarlander_v/cosil.yaml --seeds 4 --no-progress --set train.total_env_steps=20000 --set train.eval_every=2000 --out runs/llv_dbar-1"],
+    **{f"dpfrl_{d}_2026-12-22/{a}": [f"cosil compare {d} --algos ppo,dpfrl --seeds 4 --no-progress --out runs/dpfrl_{d}"]
+       for d in ("car_flag", "bumps_1d") for a in ("ppo", "dpfrl")},
+    **{f"dpfrl_minigrid_memory_2026-12-22/{a}": ["cosil compare minigrid_memory --algos ppo,dpfrl --seeds 4 --out runs/dpfrl_minigrid_memory"]
+       for a in ("ppo", "dpfrl")},
+    "bumps_1d_2026-12-16/on_policy/adv_on": ["bash scripts/on_policy.sh bumps_1d 51200 3200 runs/onpolicy_bumps_1d"],
+    "vrm_car_flag_2026-12-22/vrm": ["cosil compare car_flag --algos vrm --seeds 4 --set train.eval_every=1000 --out runs/vrm_car_flag"],
     "lunarlander_v_80k_sac": ["cosil compare lunarlander_v --algos sac --seeds 4 --no-progress --set train.total_env_steps=80000 --set train.eval_every=2000 --out runs/lunarlander_80k/lunarlander_v"],
 }
 
@@ -115,7 +133,7 @@ def train_setting(folder, key):
             return float(line.split(":", 1)[1])
 
 
-def cell(folder, metric):
+def cell(folder, metric, note="", on_policy=False):
     run = json.load(open(os.path.join(folder, "run.json")))
     finals, steps = [], set()
     for s in run["seeds"]:
@@ -128,7 +146,7 @@ def cell(folder, metric):
         print(f"warning: {folder} stops before its budget")
     k = "/".join(f"{x / 1000:.1f}k" for x in sorted(steps))  # one value unless the seeds disagree
     return (f"{statistics.mean(finals):.{digits}f} ± {statistics.pstdev(finals):.{digits}f}",
-            f"({k}, {ups:g}/step, {len(finals)} s)")
+            f"({k}, {'on-policy' if on_policy else f'{ups:g}/step'}, {len(finals)} s{', ' + note if note else ''})")
 
 
 def table(folders: dict, link_base: str, with_commands: bool = True) -> str:
@@ -143,7 +161,7 @@ def table(folders: dict, link_base: str, with_commands: bool = True) -> str:
         for a in ALGOS:
             f = folders.get((d, a))
             if f:
-                value, note = cell(f, metric)
+                value, note = cell(f, metric, NOTE.get((d, a), ""), a in ON_POLICY)
                 row.append(f"[{value}]({os.path.relpath(f, link_base)}) {note}")
                 frags = COMMANDS.get(os.path.relpath(f, DATA))
                 text = "command not recorded"
@@ -155,8 +173,10 @@ def table(folders: dict, link_base: str, with_commands: bool = True) -> str:
                         text += f" (not found verbatim in docs/results/{PAGES[d]})"
                         print(f"not in docs/results/{PAGES[d]}:", missing)
                 by_cmd.setdefault(text, []).append(ALGOS[a])
-            elif a == "td3" and d in DISCRETE:
+            elif a in CONTINUOUS_ONLY and d in DISCRETE:
                 row.append("n/a (discrete actions)")
+            elif a in DISCRETE_ONLY and d not in DISCRETE:
+                row.append("n/a (continuous actions)")
             elif d == "Block-Picking":
                 row.append("needs a GPU")
             else:
@@ -164,7 +184,8 @@ def table(folders: dict, link_base: str, with_commands: bool = True) -> str:
         lines.append("| " + " | ".join(row + [EXPERT[d]]) + " |")
         cmds.append(f"- **{d}**: " + ("; ".join(f"{', '.join(v)}: {k}" for k, v in by_cmd.items()) or "no records"))
     return ("Final evaluation, mean ± std over seeds (success rate; mean return on LunarLander), "
-            "then (env steps, updates per env step, seeds), each linked to its records; made by "
+            "then (env steps, updates per env step or on-policy, seeds), each linked to its records; PPO, ADV-On and DPFRL "
+            "ran at their own (on-policy) budgets; made by "
             "`python3 docs/data/paper_table.py` from them.\n\n" + "\n".join(lines) +
             ("\n\nThe commands that made the records:\n\n" + "\n".join(cmds) if with_commands else "") + "\n")
 
