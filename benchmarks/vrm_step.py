@@ -10,6 +10,12 @@ Times, calls alternated (best and median of --repeats), one seed, full-length ep
   one with it, and the first-impression model's pretraining update;
 - one env step of acting for each (the policy, and for VRM both models' filter steps).
 Per env step, VRM does one SAC update and a fifth of a KLM update; COSIL one update.
+
+    python benchmarks/vrm_step.py --seeds 2 [--repeats 10]
+
+Times the VRM update of that many seeds vmapped, as a sweep runs it, when the KLM is due and
+when it is not, beside the same update with a plain lax.cond for the KLM's branch (under
+vmap it computes the branch at every update: cosil_jax/training/due_cond.py).
 """
 import argparse
 import sys
@@ -17,10 +23,12 @@ from pathlib import Path
 
 import jax
 import jax.numpy as jnp
+from jax import lax
 
 import cosil_jax as cj
 from cosil_jax.core.batch import Batch
 from cosil_jax.training import rollout
+from cosil_jax.training import vrm as vrm_training
 from cosil_jax.training.train import plan_run
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -45,10 +53,42 @@ def acting(plan, params):
     return lambda: step(params, actor, key)
 
 
+def sweep(seeds: int, repeats: int):
+    """The vmapped VRM update, KLM due and not, with due_cond and with a plain lax.cond."""
+    cfg = cj.load_config("configs/car_flag/vrm.yaml")
+    key = jax.random.PRNGKey(0)
+    stack = lambda tree: jax.tree.map(lambda x: jnp.broadcast_to(x, (seeds,) + jnp.shape(x)), tree)  # noqa: E731
+    fns = {}
+    for name, cond in (("due_cond", vrm_training.due_cond), ("lax.cond", lambda p, t, f, *ops: lax.cond(p, t, f, *ops))):
+        plan = plan_run(cfg)
+        state = plan.learner.init(key)
+        batch = stack(episodes(plan.env.observation_size, 4))
+        keys = jax.random.split(key, seeds)
+        update = jax.jit(jax.vmap(plan.learner.update, in_axes=(0, 0, 0, None)))
+        for due, count in (("KLM due", 0), ("KLM not due", 1)):
+            st = stack(state._replace(sac=state.sac._replace(updates=jnp.full((), count, jnp.int32))))
+            original, vrm_training.due_cond = vrm_training.due_cond, cond  # read when the update is traced
+            try:
+                compiled = update.lower(st, batch, keys, 0.5).compile()
+            finally:
+                vrm_training.due_cond = original
+            fns[f"{seeds} seeds, {due}, {name}"] = (lambda c, a: lambda: c(*a))(compiled, (st, batch, keys, 0.5))
+    times = timed_interleaved(fns, repeats)
+    print(f"{'what':50s} {'best ms':>9s} {'median ms':>10s}")
+    for name, (best, median) in times.items():
+        print(f"{name:50s} {best * 1e3:9.1f} {median * 1e3:10.1f}")
+    for name in ("due_cond", "lax.cond"):
+        due, not_due = (times[f"{seeds} seeds, KLM {d}, {name}"][1] for d in ("due", "not due"))
+        print(f"per env step, {name}: {(4 * not_due + due) / 5 * 1e3:.1f} ms (four updates without the KLM, one with)")
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--repeats", type=int, default=10)
+    parser.add_argument("--seeds", type=int, default=1, help="time the vmapped update of this many seeds instead")
     args = parser.parse_args()
+    if args.seeds > 1:
+        return sweep(args.seeds, args.repeats)
     vrm_plan = plan_run(cj.load_config("configs/car_flag/vrm.yaml"))
     cosil_plan = plan_run(cj.load_config("configs/car_flag/cosil.yaml"))
     key = jax.random.PRNGKey(0)

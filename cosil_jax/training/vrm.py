@@ -12,8 +12,9 @@ learner turns each sampled batch of episodes into what VRM trains on:
     the windows, the models' states stopped; every `klm_update_period`-th update also
     trains the keep-learning model (KLM) on the same windows. The authors' code draws that
     KLM update with probability 0.2 per env step; a fixed period keeps the rate without
-    the variance, and, since its predicate does not differ between vmapped seeds, the
-    update is a branch that runs only when it is due.
+    the variance, and the update is a branch that is computed only when it is due, also
+    in a seed sweep (cosil_jax/training/due_cond.py: there lax.cond would compute it at
+    every update).
 
 Departures from the authors' code (docs/method.md#vrm): the decoder reads the posterior's
 sample (nets/variational_model.py) and the burn-in filters the whole burn-in window
@@ -35,6 +36,7 @@ from cosil_jax.core.config import Config
 from cosil_jax.nets.variational_model import VariationalModel, VRMNetworks, filter_sequence, init_model, \
     initial_carry
 from cosil_jax.storage import buffer as buffer_lib
+from cosil_jax.training.due_cond import due_cond
 from cosil_jax.training.learner import Learner, LearnerState, make_learner as make_controller_learner
 
 MODELS = ("fim", "klm")
@@ -151,7 +153,8 @@ def make_learner(networks: VRMNetworks, cfg: Config, algorithm: Algorithm, max_e
         sac, metrics = controller.update(state.sac, window_batch(batch, s, windows, a.model_window), k_sac,
                                          progress, hyper)
         due = state.sac.updates % a.klm_update_period == 0
-        trained = lax.cond(due, lambda st: train_model("klm", st, batch, windows, k_klm)[0], lambda st: st, state)
+        trained = due_cond(due, lambda st, b, w, k: train_model("klm", st, b, w, k)[0],
+                           lambda st, b, w, k: st, state, batch, windows, k_klm)
         return trained._replace(sac=sac), {**metrics, "klm_loss": klm_loss}
 
     def after_warmup(state: VRMLearnerState, buffer, key: jax.Array, hyper=None) -> VRMLearnerState:
