@@ -62,11 +62,10 @@ MANIFEST = {
     **{("Minigrid-Memory", a): f"dpfrl_minigrid_memory_2026-12-22/{a}" for a in ("ppo", "dpfrl")},
     ("Bumps-1D", "adv_on"): "bumps_1d_2026-12-16/on_policy/adv_on",  # the appendix's table 2 settings
     ("Car-Flag", "vrm"): "vrm_car_flag_2026-12-22/vrm",
+    **{("LunarLander-P", a): f"vrm_lunarlander_p_2026-12-22/{a}" for a in ("sac", "vrm")},
 }
 # Words added to a cell's note, where its record differs from the row's task.
 NOTE = {("Minigrid-Memory", "ppo"): "S13", ("Minigrid-Memory", "dpfrl"): "S13"}
-# Cells with no record that are not simply "no run yet".
-WHY = {("LunarLander-P", "sac"): "ran (80.8k), record lost"}  # docs/results/lunarlander.md, "Recurrent SAC"
 
 # The state expert's own score on each task (same metric as the row), and where it comes from.
 EXPERT = {
@@ -109,6 +108,8 @@ COMMANDS = {
     **{f"dpfrl_minigrid_memory_2026-12-22/{a}": ["cosil compare minigrid_memory --algos ppo,dpfrl --seeds 4 --out runs/dpfrl_minigrid_memory"]
        for a in ("ppo", "dpfrl")},
     "bumps_1d_2026-12-16/on_policy/adv_on": ["bash scripts/on_policy.sh bumps_1d 51200 3200 runs/onpolicy_bumps_1d"],
+    **{f"vrm_lunarlander_p_2026-12-22/{a}": ["cosil compare lunarlander_p --algos sac,vrm --seeds 4 --set train.total_env_steps=10000 --set train.eval_every=2000 --out runs/vrm_lunarlander_p"]
+       for a in ("sac", "vrm")},
     "vrm_car_flag_2026-12-22/vrm": ["cosil compare car_flag --algos vrm --seeds 4 --set train.eval_every=1000 --out runs/vrm_car_flag"],
     "lunarlander_v_80k_sac": ["cosil compare lunarlander_v --algos sac --seeds 4 --no-progress --set train.total_env_steps=80000 --set train.eval_every=2000 --out runs/lunarlander_80k/lunarlander_v"],
 }
@@ -180,7 +181,7 @@ def table(folders: dict, link_base: str, with_commands: bool = True) -> str:
             elif d == "Block-Picking":
                 row.append("needs a GPU")
             else:
-                row.append(WHY.get((d, a), "no run yet"))
+                row.append("no run yet")
         lines.append("| " + " | ".join(row + [EXPERT[d]]) + " |")
         cmds.append(f"- **{d}**: " + ("; ".join(f"{', '.join(v)}: {k}" for k, v in by_cmd.items()) or "no records"))
     return ("Final evaluation, mean ± std over seeds (success rate; mean return on LunarLander), "
