@@ -219,6 +219,34 @@ def test_the_frozen_fim_stays_bit_identical_while_the_klm_learns_every_fifth_upd
     assert not all(np.array_equal(x, y) for x, y in zip(jax.tree.leaves(klm), jax.tree.leaves(ls.models["klm"])))
 
 
+@pytest.mark.slow
+def test_on_block_pickings_height_maps_the_controller_reads_the_models_states_and_features():
+    """Images: the models' phi reads the height map through the CNN, and the controller's
+    S_t holds d_FIM, d_KLM and the KLM's features f_t instead of the 7,059 pixels."""
+    from cosil_jax.core.batch import Batch
+    from cosil_jax.training.train import plan_run
+
+    cfg = cj.load_config("configs/block_picking/vrm.yaml", {**TINY_VRM, "train.batch_size": 2})
+    plan = plan_run(cfg)
+    assert plan.networks.image and plan.env.observation_size == 7059
+    state = plan.learner.init(jax.random.PRNGKey(0))
+    n = cfg.network
+    embed = state.sac.actor["encoder"]["params"]["obs_embed"]["kernel"]
+    assert embed.shape[0] == 2 * n.vrm_rnn_size + n.vrm_features == 40
+    rows, actions, key = plan.env.max_episode_steps + 1, plan.networks.action_size, jax.random.PRNGKey(1)
+    batch = Batch(obs=jax.random.uniform(key, (2, rows, 7059)), state=jnp.zeros((2, rows, plan.env.state_size)),
+                  action=jnp.tanh(jax.random.normal(key, (2, rows, actions))), reward=jnp.zeros((2, rows)),
+                  terminal=jnp.zeros((2, rows)), expert_action=jnp.zeros((2, rows, actions)),
+                  length=jnp.array([rows - 1, 20], jnp.int32))
+    new, metrics = jax.device_get(jax.jit(plan.learner.update)(state, batch, key, 0.5))
+    assert all(np.isfinite(v) for v in metrics.values())
+    changed = lambda a, b: any(not np.array_equal(x, y) for x, y in zip(jax.tree.leaves(a), jax.tree.leaves(b)))  # noqa: E731
+    # Update 0 is due for the KLM (its CNN included); the FIM is trained only after the warm-up.
+    assert changed(state.models["klm"], new.models["klm"]) and not changed(state.models["fim"], new.models["fim"])
+    assert changed(state.models["klm"]["params"]["image"], new.models["klm"]["params"]["image"])  # the CNN learns
+    assert changed(state.sac.actor, new.sac.actor) and changed(state.sac.critic, new.sac.critic)
+
+
 def _warmed_up(plan, cfg, key):
     """A TrainState after the warm-up and the FIM's pretraining (train's init), and the FIM before it."""
     from cosil_jax.training.train import _initial_state
