@@ -65,11 +65,11 @@ def main():
     keys = jax.vmap(jax.random.PRNGKey)(np.arange(args.seeds))
     out = jax.block_until_ready(jax.jit(jax.vmap(train))(keys))
 
-    own_of = lambda n: min(r for r in rows if r >= n)  # noqa: E731  (the bucket a seed alone runs)
+    bucket_of = lambda n: min(r for r in rows if r >= n)  # noqa: E731  (the shortest bucket that holds n rows)
     updates = sorted(needs)
     assert all(len(needs[u]) == args.seeds for u in updates), "a seed's callback is missing"
-    shared = np.array([own_of(max(needs[u])) for u in updates], float)
-    own = np.array([np.mean([own_of(n) for n in needs[u]]) for u in updates])
+    shared = np.array([bucket_of(max(needs[u])) for u in updates], float)
+    own = np.array([np.mean([bucket_of(n) for n in needs[u]]) for u in updates])
     metrics = jax.device_get(out.metrics)
     per_eval = len(updates) // len(metrics["env_steps"][0])
     print(f"{cfg.env.name} {cfg.algo.name}, {args.seeds} seeds vmapped, buckets {rows}, {len(updates)} updates")

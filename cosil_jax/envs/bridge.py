@@ -17,6 +17,7 @@ from jax.custom_batching import custom_vmap
 from jax.experimental import io_callback
 
 from cosil_jax.envs.adapters import SizedEnv
+from cosil_jax.storage.bucketing import broadcast_unbatched
 from envs_py.pool import EnvPool
 
 SEED_RANGE = 2**31 - 1
@@ -41,7 +42,7 @@ def host_op(host_fn: Callable, out_specs: Callable) -> Callable:
 
     @op.def_vmap
     def _batched(axis_size, in_batched, *args):
-        args = [a if b else jnp.broadcast_to(a, (axis_size,) + a.shape) for a, b in zip(args, in_batched)]
+        args = broadcast_unbatched(axis_size, args, in_batched)
         out = op(*args)
         return out, tuple(True for _ in out)
 

@@ -29,6 +29,13 @@ def pack_sizes(rows: int, batch_size: int, num_buckets: int) -> tuple[int, ...]:
     return bucket_sizes(rows * batch_size, num_buckets)
 
 
+def broadcast_unbatched(axis_size: int, args: tuple, in_batched) -> tuple:
+    """In a custom_vmap rule: every argument with the batch axis in front, broadcasting the
+    ones that arrived unbatched (in_batched as custom_vmap gives it, a pytree of bools)."""
+    return jax.tree.map(lambda x, b: x if b else jnp.broadcast_to(x, (axis_size,) + jnp.shape(x)),
+                        tuple(args), tuple(in_batched))
+
+
 def length_bucketed(fn: Callable, sizes: Sequence, rows_needed: Callable) -> Callable:
     """Wraps fn(size, *args) -> out (size static) into f(*args) -> out.
 
@@ -53,9 +60,7 @@ def length_bucketed(fn: Callable, sizes: Sequence, rows_needed: Callable) -> Cal
 
     @bucketed.def_vmap
     def _batched(axis_size, in_batched, *args):
-        args = jax.tree.map(
-            lambda x, b: x if b else jnp.broadcast_to(x, (axis_size,) + jnp.shape(x)), args, tuple(in_batched)
-        )
+        args = broadcast_unbatched(axis_size, args, in_batched)
         index = pick(jax.tree.map(lambda n: jnp.max(n, axis=0), jax.vmap(rows_needed)(*args)))
         out = lax.switch(index, [jax.vmap(branch) for branch in branches], *args)
         return out, jax.tree.map(lambda _: True, out)

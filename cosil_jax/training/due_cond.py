@@ -13,6 +13,9 @@ import jax.numpy as jnp
 from jax import lax
 from jax.custom_batching import custom_vmap
 
+from cosil_jax.storage.bucketing import broadcast_unbatched
+from cosil_jax.training.rollout import where_done
+
 
 def due_cond(pred, true_fn, false_fn, *operands):
     """lax.cond(pred, true_fn, false_fn, *operands), batched as above. The branches take the
@@ -27,14 +30,10 @@ def _cond(true_fn, false_fn):
 
     @cond.def_vmap
     def _batched(axis_size, in_batched, pred, *operands):
-        pred, *operands = jax.tree.map(
-            lambda x, b: x if b else jnp.broadcast_to(x, (axis_size,) + jnp.shape(x)),
-            (pred, *operands), tuple(in_batched))
+        pred, *operands = broadcast_unbatched(axis_size, (pred, *operands), in_batched)
 
         def some_due(pred, *ops):
-            new, old = jax.vmap(true_fn)(*ops), jax.vmap(false_fn)(*ops)
-            return jax.tree.map(lambda n, o: jnp.where(pred.reshape(pred.shape + (1,) * (n.ndim - 1)), n, o),
-                                new, old)
+            return where_done(pred, jax.vmap(true_fn)(*ops), jax.vmap(false_fn)(*ops))
 
         def none_due(pred, *ops):
             return jax.vmap(false_fn)(*ops)
