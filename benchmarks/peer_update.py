@@ -184,6 +184,14 @@ def sweep_child(args) -> int:
     return 0
 
 
+def median_ms(process: subprocess.Popen) -> float:
+    """The number a timing child printed last (its median ms), once it has ended."""
+    out, _ = process.communicate()
+    if process.returncode:
+        raise SystemExit(f"a timing child failed ({process.returncode})")
+    return float(out.strip().splitlines()[-1])
+
+
 def sweep(args) -> int:
     """A 4-seed sweep on 2 cores, the ways a user would run it: the peer as two 1-thread
     processes at once (2 seeds each, one after the other); ours as one program of 4
@@ -192,12 +200,6 @@ def sweep(args) -> int:
     def child(*extra):
         cmd = [sys.executable, __file__, "--repeats", str(args.repeats), "--rnn", args.rnn[0], *extra]
         return subprocess.Popen(cmd, stdout=subprocess.PIPE, text=True)
-
-    def median_ms(process):
-        out, _ = process.communicate()
-        if process.returncode:
-            raise SystemExit(f"a sweep child failed ({process.returncode})")
-        return float(out.strip().splitlines()[-1])
 
     print(f"{time.strftime('%Y-%m-%d %H:%M:%S UTC', time.gmtime())}, a 4-seed sweep on 2 cores, {args.rnn[0]}, "
           f"B={B}, T={T}, median of {args.repeats} calls per round, ms per seed-update:", flush=True)
