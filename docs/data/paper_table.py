@@ -53,6 +53,8 @@ MANIFEST = {
     ("Bumps-2D", "sac"): "bumps_2d_2026-12-17/sac",
     **{("Minigrid-Memory", a): f"minigrid_memory_s7_2026-12-17/im2col/{a}" for a in ("cosil", "bc", "sac")},
     ("Minigrid-Crossing", "cosil"): "minigrid_crossing_2026-12-18/cross1_cosil",
+    **{("Minigrid-Crossing", a): f"minigrid_crossing_2026-12-22/{a}"
+       for a in ("bc", "dagger", "sac", "bc2sac", "bc_sac", "advisor")},
     ("LunarLander-P", "cosil"): "lunarlander_p_dbar-1_2026-12-16",
     ("LunarLander-V", "cosil"): "lunarlander_v_dbar-1_2026-12-21/llv_dbar-1",
     ("LunarLander-V", "sac"): "lunarlander_v_80k_sac",       # per-seed files as metrics_seed_<s>.csv
@@ -101,6 +103,8 @@ COMMANDS = {
     "bumps_2d_2026-12-17/sac": ["cosil compare bumps_2d --algos sac --seeds 4 --no-progress --set train.num_envs=4 --set train.updates_per_step=0.25 --set train.pack_buckets=2 --set train.eval_every=2500 --set train.total_env_steps=50000 --out runs/b2d_sac"],
     **{f"minigrid_memory_s7_2026-12-17/im2col/{a}": [C["mem"].format(a=a)] for a in ("cosil", "bc", "sac")},
     "minigrid_crossing_2026-12-18/cross1_cosil": ["cosil train configs/minigrid_crossing/cosil.yaml --seeds 2 --no-progress --set train.num_envs=4 --set train.updates_per_step=0.25 --set train.pack_buckets=2 --set train.eval_every=2500 --set train.total_env_steps=10000 --out runs/cross1_cosil"],
+    **{f"minigrid_crossing_2026-12-22/{a}": ["cosil compare minigrid_crossing --algos bc,dagger,sac,bc2sac,bc_sac,advisor --seeds 2 --no-progress --set train.num_envs=4 --set train.updates_per_step=0.25 --set train.pack_buckets=2 --set train.eval_every=2500 --set train.total_env_steps=10000 --out runs/cross_baselines"]
+       for a in ("bc", "dagger", "sac", "bc2sac", "bc_sac", "advisor")},
     "lunarlander_p_dbar-1_2026-12-16": ["cosil train configs/lunarlander_p/cosil.yaml --seeds 4 --set train.total_env_steps=40000 --set train.eval_every=2000 --out runs/lunarlander_p_dbar-1", "cosil resume runs/lunarlander_p_dbar-1"],
     "lunarlander_v_dbar-1_2026-12-21/llv_dbar-1": ["cosil train configs/lunarlander_v/cosil.yaml --seeds 4 --no-progress --set train.total_env_steps=20000 --set train.eval_every=2000 --out runs/llv_dbar-1"],
     **{f"dpfrl_{d}_2026-12-22/{a}": [f"cosil compare {d} --algos ppo,dpfrl --seeds 4 --no-progress --out runs/dpfrl_{d}"]
