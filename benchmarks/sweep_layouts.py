@@ -1,7 +1,7 @@
 """End to end: what `cosil train --seeds 4` costs against `--seeds 1`, in each layout.
 
     python benchmarks/sweep_layouts.py [--config configs/car_flag/cosil.yaml] [--updates 80]
-        [--rounds 2] [--out runs/sweep_layouts]
+        [--rounds 2] [--without-one] [--out runs/sweep_layouts]
 
 Each variant is a fresh `cosil train` process of the same short config (the config's own
 settings, Car-Flag COSIL's reference ones by default: 1 env, 1 update per env step),
@@ -52,17 +52,20 @@ def main():
     parser.add_argument("--config", default="configs/car_flag/cosil.yaml")
     parser.add_argument("--updates", type=int, default=80, help="updates per evaluation period (1 per env step)")
     parser.add_argument("--rounds", type=int, default=2)
+    parser.add_argument("--without-one", action="store_true",
+                        help="skip the one-process 4-seed layout (1 seed against the CPU default only)")
     parser.add_argument("--out", default="runs/sweep_layouts")
     args = parser.parse_args()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     print(time.strftime("%Y-%m-%d %H:%M:%S UTC", time.gmtime()), flush=True)
-    times = {name: [] for name in VARIANTS}
+    variants = {name: v for name, v in VARIANTS.items() if not (args.without_one and name == "4 seeds, one process")}
+    times = {name: [] for name in variants}
     for r in range(args.rounds):
-        order = list(VARIANTS) if r % 2 == 0 else list(reversed(VARIANTS))
+        order = list(variants) if r % 2 == 0 else list(reversed(variants))
         for name in order:
             slug = name.replace(" ", "_").replace(",", "")
-            times[name].append(run(args.config, args.updates, out / f"{slug}_round{r}", VARIANTS[name]))
+            times[name].append(run(args.config, args.updates, out / f"{slug}_round{r}", variants[name]))
             print(f"round {r}, {name}: {times[name][-1]}", flush=True)
     best = {name: {"whole_s": min(t["whole_s"] for t in ts), "run_s": min(t["run_s"] for t in ts),
                    "sequence_rows": ts[0]["sequence_rows"]} for name, ts in times.items()}
