@@ -15,20 +15,22 @@ iteration.
 """
 import argparse
 import os
-import socket
 import subprocess
 import sys
 import time
 
+from cosil_jax.tools.local_processes import cores, free_port
+
 
 def child(process_id: int, port: int, iterations: int) -> None:
-    os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[process_id]})
+    os.sched_setaffinity(0, {cores()[process_id]})  # before JAX sizes its thread pool
     import jax
     import jax.numpy as jnp
     import numpy as np
 
-    jax.config.update("jax_cpu_collectives_implementation", "gloo")
-    jax.distributed.initialize(f"localhost:{port}", num_processes=2, process_id=process_id)
+    from cosil_jax.tools.launch import initialize_distributed
+
+    initialize_distributed(f"localhost:{port}", 2, process_id)  # as each process of the layout joins
     mesh = jax.sharding.Mesh(np.array(jax.devices()), ("runs",))
     sharding = jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec("runs"))
     runs = jax.make_array_from_callback((2,), sharding, lambda index: np.zeros(2, np.float32)[index])
@@ -61,9 +63,7 @@ def main() -> int:
     if args.child is not None:
         child(args.child, args.port, args.iterations)
         return 0
-    with socket.socket() as probe:  # a free port for the coordinator
-        probe.bind(("localhost", 0))
-        port = probe.getsockname()[1]
+    port = free_port()
     print(f"{time.strftime('%Y-%m-%d %H:%M:%S UTC', time.gmtime())}, 2 pinned processes, a scan of "
           f"{args.iterations} iterations over 2 runs sharded across them:", flush=True)
     cmd = [sys.executable, __file__, "--iterations", str(args.iterations), "--port", str(port)]

@@ -71,7 +71,8 @@ def pin() -> None:
         os.sched_setaffinity(0, {int(core)})
 
 
-def _free_port() -> int:
+def free_port() -> int:
+    """A free localhost port, for the coordinator of jax.distributed."""
     with socket.socket() as s:
         s.bind(("localhost", 0))
         return s.getsockname()[1]
@@ -82,7 +83,7 @@ def supervise(argv: Sequence[str], processes: int, command: Optional[list] = Non
     """Runs `command + argv` as `processes` pinned processes joined over localhost, and
     returns the exit code of process 0 (or of the first process that failed)."""
     command = list(command or COMMAND)
-    port = _free_port()
+    port = free_port()
     pinned = cores()
     env = dict(os.environ)
     env.setdefault(STARTED_VARIABLE, time.strftime("%Y%m%d-%H%M%S"))
