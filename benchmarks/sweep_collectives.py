@@ -31,11 +31,9 @@ OPS = ("all-reduce", "all-gather", "collective-permute", "all-to-all", "reduce-s
 
 def compiled_text(config: str, runs: int) -> str:
     cfg = read_config(config, {"train.total_env_steps": 240, "train.eval_every": 80})
-    nothing = Reporter(progress=lambda *a: None, evaluation=lambda *a: None, progress_every=1,
-                       diverged=lambda *a: None)
     lay = launch.layout(runs)
     sharding = jax.sharding.NamedSharding(lay.mesh, jax.sharding.PartitionSpec(launch.AXIS))
-    program = jax.jit(jax.vmap(make_train(cfg, nothing)), in_shardings=sharding, out_shardings=sharding)
+    program = jax.jit(jax.vmap(make_train(cfg, Reporter.silent())), in_shardings=sharding, out_shardings=sharding)
     keys = jax.device_put(launch.stack_keys(range(runs)), sharding)
     return program.lower(keys, None, None, None).compile().as_text()
 

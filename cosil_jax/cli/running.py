@@ -83,8 +83,7 @@ def run_seeds(cfg: Config, seeds, out: Path, show_progress: bool, start_eval: in
         print(launch.note(lay))
     progress_every = max(1, total_iterations // 200)
     if not launch.is_writer():  # every callback runs on process 0; the program must match its
-        callbacks = Reporter(progress=lambda *a: None, evaluation=lambda *a: None, progress_every=progress_every,
-                             diverged=lambda *a: None)
+        callbacks = Reporter.silent(progress_every)
         with programs.train_program(cfg, callbacks, lay, start_eval) as run:
             run(keys, states, hyper, run_ids)
         return 0, None

@@ -67,6 +67,14 @@ class Reporter(NamedTuple):
     # or inf since the previous one: the names of those metrics. None: not watched.
     diverged: Optional[Callable] = None
 
+    @classmethod
+    def silent(cls, progress_every: int = 1) -> "Reporter":
+        """Callbacks that do nothing but are still compiled in, so that a program matches
+        the reporting one (a non-writing process of a sweep; a benchmark of the program)."""
+        def nothing(*args):
+            return None
+        return cls(progress=nothing, evaluation=nothing, progress_every=progress_every, diverged=nothing)
+
 
 class RunShape(NamedTuple):
     """The static sizes of a run, derived once from the config."""
