@@ -42,6 +42,7 @@ ON_POLICY = {"ppo", "adv_on", "dpfrl"}  # their cells say "on-policy", not an up
 # (domain, algorithm) -> record folder under docs/data/. Where several current records
 # exist, the one at the highest update rate / largest budget (Car-Flag: the reference's 1
 # update per env step for COSIL, BC, SAC; the 0.25 comparison for the rest).
+LLP_BASELINES = ("bc",)  # of the 2-seed 40.8k comparison on LunarLander-P, those that have finished
 MANIFEST = {
     ("Car-Flag", "cosil"): "car_flag_2026-12-16/reference/cosil",
     ("Car-Flag", "bc"): "car_flag_2026-12-16/reference/bc",
@@ -65,6 +66,7 @@ MANIFEST = {
     ("Bumps-1D", "adv_on"): "bumps_1d_2026-12-16/on_policy/adv_on",  # the appendix's table 2 settings
     ("Car-Flag", "vrm"): "vrm_car_flag_2026-12-22/vrm",
     **{("LunarLander-P", a): f"vrm_lunarlander_p_2026-12-22/{a}" for a in ("sac", "vrm")},
+    **{("LunarLander-P", a): f"lunarlander_p_2026-12-23/{a}" for a in LLP_BASELINES},
 }
 # Words added to a cell's note, where its record differs from the row's task.
 NOTE = {("Minigrid-Memory", "ppo"): "S13", ("Minigrid-Memory", "dpfrl"): "S13"}
@@ -115,6 +117,8 @@ COMMANDS = {
     **{f"vrm_lunarlander_p_2026-12-22/{a}": ["cosil compare lunarlander_p --algos sac,vrm --seeds 4 --set train.total_env_steps=10000 --set train.eval_every=2000 --out runs/vrm_lunarlander_p"]
        for a in ("sac", "vrm")},
     "vrm_car_flag_2026-12-22/vrm": ["cosil compare car_flag --algos vrm --seeds 4 --set train.eval_every=1000 --out runs/vrm_car_flag"],
+    **{f"lunarlander_p_2026-12-23/{a}": ["cosil compare lunarlander_p --algos bc,advisor,bc_sac,bc2sac --seeds 2 --no-progress --set train.eval_every=2000 --out runs/llp_40k"]
+       for a in LLP_BASELINES},
     "lunarlander_v_80k_sac": ["cosil compare lunarlander_v --algos sac --seeds 4 --no-progress --set train.total_env_steps=80000 --set train.eval_every=2000 --out runs/lunarlander_80k/lunarlander_v"],
 }
 
