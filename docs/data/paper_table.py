@@ -42,7 +42,7 @@ ON_POLICY = {"ppo", "adv_on", "dpfrl"}  # their cells say "on-policy", not an up
 # (domain, algorithm) -> record folder under docs/data/. Where several current records
 # exist, the one at the highest update rate / largest budget (Car-Flag: the reference's 1
 # update per env step for COSIL, BC, SAC; the 0.25 comparison for the rest).
-LLP_BASELINES = ("bc",)  # of the 2-seed 40.8k comparison on LunarLander-P, those that have finished
+LLP_BASELINES = ("bc", "advisor")  # of the 2-seed 40.8k comparison on LunarLander-P, those that have finished
 MANIFEST = {
     ("Car-Flag", "cosil"): "car_flag_2026-12-16/reference/cosil",
     ("Car-Flag", "bc"): "car_flag_2026-12-16/reference/bc",
