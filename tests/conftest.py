@@ -122,6 +122,18 @@ def ctrl_c_at_second_evaluation(monkeypatch) -> None:
     monkeypatch.setattr(RunReporter, "_evaluation", evaluation)
 
 
+def ctrl_c_at_first_evaluation(monkeypatch) -> None:
+    """Makes the next run stop as Ctrl-C during its compile would: at the first evaluation,
+    before any run writes a row, checkpoint or state. monkeypatch.undo() ends it."""
+    from cosil_jax.tools.reporting import RunReporter, TrainingInterrupted
+
+    def evaluation(self, key, eval_index, record, state):
+        self.stop_requested = True
+        raise TrainingInterrupted("training interrupted")
+
+    monkeypatch.setattr(RunReporter, "_evaluation", evaluation)
+
+
 def assert_rows_close(path_a, path_b):
     """Two metrics.csv files of three evaluations hold the same rows to float tolerance
     (wall_seconds aside)."""

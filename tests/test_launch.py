@@ -18,7 +18,7 @@ import pytest
 import cosil_jax as cj
 from cosil_jax.core.hyper import TRACEABLE, check_traceable
 from cosil_jax.tools import grid as grid_lib
-from tests.conftest import TINY, ctrl_c_at_second_evaluation
+from tests.conftest import TINY, ctrl_c_at_first_evaluation, ctrl_c_at_second_evaluation
 
 ROOT = Path(__file__).resolve().parents[1]
 DBARS = (1.0, 0.3)  # the config's own Dbar first
@@ -68,9 +68,13 @@ def test_an_interrupted_sweep_resumes_to_the_same_numbers(tmp_path, tiny_grid, m
     out = tmp_path / "sweep"
     command = ["sweep", "configs/car_flag/cosil.yaml", "--grid", "algo.Dbar=1.0,0.3", "--seeds", "2",
                "--set", "seed=3", *_tiny_sets(), "--out", str(out), "--no-progress"]
-    ctrl_c_at_second_evaluation(monkeypatch)  # the runs then stand at one or two saved evaluations
+    ctrl_c_at_first_evaluation(monkeypatch)  # stopped before any point saved anything
     assert cli.main(command) == 130
     monkeypatch.undo()
+    ctrl_c_at_second_evaluation(monkeypatch)  # the resume starts anew; its runs then stand at one or two
+    assert cli.main(["resume", str(out), "--no-progress"]) == 130
+    monkeypatch.undo()
+    assert "0 evaluations done" in capsys.readouterr().out
     assert not (out / "sweep.md").exists()
     assert cli.main(["resume", str(out), "--no-progress"]) == 0
     assert "1 evaluations done" in capsys.readouterr().out

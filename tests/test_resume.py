@@ -16,7 +16,7 @@ from cosil_jax.storage import checkpoint
 from cosil_jax.tools import resume
 from cosil_jax.tools.reporting import TrainingInterrupted
 from cosil_jax.training.train import Reporter, TrainState, train_state_template
-from tests.conftest import TINY, ctrl_c_at_second_evaluation
+from tests.conftest import TINY, ctrl_c_at_first_evaluation, ctrl_c_at_second_evaluation
 
 THREE_EVALS = {**TINY, "train.total_env_steps": 480}
 
@@ -121,6 +121,19 @@ def test_cli_resume_after_ctrl_c_equals_an_uninterrupted_run(tmp_path, monkeypat
     with open(cut / "seed_0" / "metrics.csv") as handle:
         walls = [float(row["wall_seconds"]) for row in csv.DictReader(handle)]
     assert walls == sorted(walls) and walls[0] > 0
+
+    # Stopped before the first evaluation (during the compile, say): nothing was saved, and
+    # the resume starts the run from the beginning, to the uninterrupted run's numbers.
+    early = tmp_path / "early"
+    ctrl_c_at_first_evaluation(monkeypatch)
+    assert cli.main([*common, "--out", str(early)]) == 130
+    monkeypatch.undo()
+    assert "before the first evaluation, so nothing was saved" in capsys.readouterr().err
+    assert not any((early / f"seed_{seed}" / "metrics.csv").exists() for seed in (0, 1))
+    assert cli.main(["resume", str(early), "--no-progress"]) == 0
+    assert "starts from the beginning" in capsys.readouterr().out
+    for seed in (0, 1):
+        assert _rows(early / f"seed_{seed}" / "metrics.csv") == _rows(whole / f"seed_{seed}" / "metrics.csv")
 
     # Nothing left to resume: a clear error, and the finished run is untouched.
     assert cli.main(["resume", str(cut)]) == 2

@@ -47,8 +47,12 @@ def resume_run(run_dir: Path, show_progress: bool):
         if launch.is_writer():  # the other processes of a multi-host run only read
             trim()
         shape = run_shape(point.cfg, envs.env_spec(point.cfg.env.name).max_episode_steps)
-        print(f"resuming {run_dir}: {point.start_eval} of {shape.num_evals} evaluations done "
-              f"({point.env_steps} env steps per seed)")
+        if point.start_eval == 0:
+            print(f"resuming {run_dir}: it stopped before its first evaluation and saved nothing, so it "
+                  "starts from the beginning")
+        else:
+            print(f"resuming {run_dir}: {point.start_eval} of {shape.num_evals} evaluations done "
+                  f"({point.env_steps} env steps per seed)")
         if point.start_eval == shape.num_evals:  # stopped after its last evaluation, before the summary
             return 0, run_dirs.finish(run_dir, point.seeds, point.wall_offset) if launch.is_writer() else None
         return run_seeds(point.cfg, point.seeds, run_dir, show_progress, start_eval=point.start_eval,
@@ -118,8 +122,12 @@ def _stopped(error: BaseException, reporter: RunReporter, stopped_by, out: Path)
         return 1
     if reporter.stop_requested or isinstance(error, (TrainingInterrupted, KeyboardInterrupt)):
         cause = signal.Signals(stopped_by[0]).name if stopped_by else "SIGINT"
-        print(f"\ninterrupted ({cause}); last checkpoints (env steps per seed): {reporter.last_checkpoint} in "
-              f"{out}; `cosil resume {out}` continues the run", file=sys.stderr)
+        if all(step is None for step in reporter.last_checkpoint):
+            print(f"\ninterrupted ({cause}) before the first evaluation, so nothing was saved in {out}; "
+                  f"`cosil resume {out}` starts the run from the beginning", file=sys.stderr)
+        else:
+            print(f"\ninterrupted ({cause}); last checkpoints (env steps per seed): {reporter.last_checkpoint} "
+                  f"in {out}; `cosil resume {out}` continues the run", file=sys.stderr)
         return 128 + (stopped_by[0] if stopped_by else signal.SIGINT)
     cause = callback_error(error)
     if cause is not None:  # a host env (or another callback) raised: the checkpoints stand

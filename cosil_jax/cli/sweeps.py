@@ -93,21 +93,23 @@ def _continue_sweep(out: Path, show_progress: bool) -> int:
     if not unfinished:
         return _finish_sweep(out, 0, {"wall_seconds": None})
     saved = [resume.saved_evaluations(d) for d in unfinished]
-    if not all(saved):
+    if any(saved) and not all(saved):
         raise ConfigError(f"{out}: a grid point saved no training state yet; remove {out} to start the sweep anew")
-    k = min(max(s) for s in saved)
+    # Where no point has saved anything (stopped before the first evaluation), each plan
+    # is evaluation 0 and the sweep starts from the beginning.
+    k = min(max(s) for s in saved) if all(saved) else None
     plans = [resume.plan(d, at=k) for d in unfinished]  # every point is checked before any is trimmed
     if launch.is_writer():
         for _, trim in plans:
             trim()
     points = [point for point, _ in plans]
-    cfg, env_steps = points[0].cfg, points[0].env_steps
+    cfg, env_steps, start = points[0].cfg, points[0].env_steps, points[0].start_eval
     wall = max(p.wall_offset for p in points)
-    print(f"resuming the sweep {out}: {k + 1} evaluations done ({env_steps} env steps per run)")
-    if k + 1 == run_shape(cfg, envs.env_spec(cfg.env.name).max_episode_steps).num_evals:
+    print(f"resuming the sweep {out}: {start} evaluations done ({env_steps} env steps per run)")
+    if start == run_shape(cfg, envs.env_spec(cfg.env.name).max_episode_steps).num_evals:
         return _finish_sweep(out, 0, {"wall_seconds": wall})  # stopped after the last evaluation
-    states = jax.tree.map(lambda *x: np.concatenate(x), *[p.states for p in points])
-    code, summary = run_seeds(cfg, [run_seed_list[i] for i in todo], out, show_progress, start_eval=k + 1,
+    states = None if start == 0 else jax.tree.map(lambda *x: np.concatenate(x), *[p.states for p in points])
+    code, summary = run_seeds(cfg, [run_seed_list[i] for i in todo], out, show_progress, start_eval=start,
                               states=states, wall_offset=wall, resumed_at_steps=env_steps,
                               hyper={name: v[todo] for name, v in hyper.items()},
                               run_dirs_of_runs=[dirs[i] for i in todo])

@@ -6,6 +6,8 @@ and with params checkpoints or metrics rows written after the last state every s
 saved. Resuming continues from that common evaluation k, and first removes what was
 written after it (metrics rows, params checkpoints and states of later evaluations):
 the resumed run writes them again, identically for envs inside XLA (cosil_jax/training/train.py).
+A run stopped before its first evaluation (during its compile, say) saved nothing, so it
+continues from the beginning: evaluation 0, no states.
 """
 import csv
 import json
@@ -28,8 +30,8 @@ from cosil_jax.training.validate import load_config
 class ResumePoint(NamedTuple):
     cfg: Config
     seeds: list
-    start_eval: int  # the first evaluation period still to run (k + 1)
-    states: Any  # the TrainStates after evaluation k, stacked over seeds (a leading axis, even for one)
+    start_eval: int  # the first evaluation period still to run (k + 1; 0 for a run that saved nothing)
+    states: Any  # the TrainStates after evaluation k, stacked over seeds (a leading axis, even for one); None at 0
     env_steps: int  # env steps per seed at that point
     wall_offset: float  # the run's elapsed seconds at that point
 
@@ -108,6 +110,15 @@ def saved_evaluations(run_dir: Path) -> set:
     return set.intersection(*[set(checkpoint.all_steps(Path(run_dir) / f"seed_{s}" / "resume")) for s in seeds])
 
 
+def saved_nothing(seed_dirs) -> bool:
+    """Whether the seeds wrote no training state, params checkpoint or metrics row: a run
+    stopped before its first evaluation, which a fresh start loses nothing of."""
+    def rows(path: Path) -> int:
+        return len(_read_rows(path)[1]) if path.is_file() else 0
+    return not any(checkpoint.all_steps(d / "resume") or checkpoint.all_steps(d / "checkpoints")
+                   or rows(d / "metrics.csv") for d in seed_dirs)
+
+
 def _read_point(seed_dirs, template, k: int):
     """Every seed's TrainState after evaluation k and its metrics rows up to k."""
     states, tables = [], []
@@ -145,6 +156,12 @@ def plan(run_dir: Path, at: Optional[int] = None):
     seed_dirs = [run_dir / f"seed_{seed}" for seed in seeds]
     saved = [set(checkpoint.all_steps(d / "resume")) for d in seed_dirs]
     common = set.intersection(*saved)
+    if not common and at is None and saved_nothing(seed_dirs):
+        def clear():  # only what a save killed midway left behind
+            for seed_dir in seed_dirs:
+                for kind in ("checkpoints", "resume"):
+                    checkpoint.remove_unfinished(seed_dir / kind)
+        return ResumePoint(cfg, seeds, 0, None, 0, 0.0), clear
     if not common:
         raise ConfigError(f"{run_dir} has no training state that all seeds saved (one is saved after each "
                           f"evaluation; saved evaluations per seed: {[sorted(s) for s in saved]}); remove "
