@@ -39,7 +39,7 @@ DISCRETE = {"Bumps-1D", "Bumps-2D", "Minigrid-Memory", "Minigrid-Crossing"}  # S
 CONTINUOUS_ONLY, DISCRETE_ONLY = {"td3", "vrm"}, {"adv_on"}  # the others' configs are refused there
 ON_POLICY = {"ppo", "adv_on", "dpfrl"}  # their cells say "on-policy", not an update rate
 
-LLP_BASELINES = ("bc", "advisor", "bc_sac")  # of the 2-seed 40.8k comparison on LunarLander-P, those that have finished
+LLP_BASELINES = ("bc", "advisor", "bc_sac", "bc2sac")  # of the 2-seed 40.8k comparison on LunarLander-P, those that have finished
 
 # (domain, algorithm) -> record folder under docs/data/. Where several current records
 # exist, the one at the highest update rate / largest budget (Car-Flag: the reference's 1
