@@ -110,13 +110,15 @@ def saved_evaluations(run_dir: Path) -> set:
     return set.intersection(*[set(checkpoint.all_steps(Path(run_dir) / f"seed_{s}" / "resume")) for s in seeds])
 
 
-def saved_nothing(seed_dirs) -> bool:
-    """Whether the seeds wrote no training state, params checkpoint or metrics row: a run
-    stopped before its first evaluation, which a fresh start loses nothing of."""
-    def rows(path: Path) -> int:
-        return len(_read_rows(path)[1]) if path.is_file() else 0
-    return not any(checkpoint.all_steps(d / "resume") or checkpoint.all_steps(d / "checkpoints")
-                   or rows(d / "metrics.csv") for d in seed_dirs)
+def _no_rows_or_params(seed_dir: Path) -> bool:
+    """Whether a seed wrote no params checkpoint and no metrics row."""
+    metrics = seed_dir / "metrics.csv"
+    return not checkpoint.all_steps(seed_dir / "checkpoints") and not (metrics.is_file() and _read_rows(metrics)[1])
+
+
+def _remove_unfinished(seed_dir: Path) -> None:
+    for kind in ("checkpoints", "resume"):  # saves a killed process left unfinished
+        checkpoint.remove_unfinished(seed_dir / kind)
 
 
 def _read_point(seed_dirs, template, k: int):
@@ -156,11 +158,11 @@ def plan(run_dir: Path, at: Optional[int] = None):
     seed_dirs = [run_dir / f"seed_{seed}" for seed in seeds]
     saved = [set(checkpoint.all_steps(d / "resume")) for d in seed_dirs]
     common = set.intersection(*saved)
-    if not common and at is None and saved_nothing(seed_dirs):
-        def clear():  # only what a save killed midway left behind
+    if at is None and not any(saved) and all(_no_rows_or_params(d) for d in seed_dirs):
+        # Stopped before its first evaluation: a fresh start loses nothing.
+        def clear():
             for seed_dir in seed_dirs:
-                for kind in ("checkpoints", "resume"):
-                    checkpoint.remove_unfinished(seed_dir / kind)
+                _remove_unfinished(seed_dir)
         return ResumePoint(cfg, seeds, 0, None, 0, 0.0), clear
     if not common:
         raise ConfigError(f"{run_dir} has no training state that all seeds saved (one is saved after each "
@@ -186,8 +188,7 @@ def plan(run_dir: Path, at: Optional[int] = None):
     def trim():
         for seed_dir, (fieldnames, rows) in zip(seed_dirs, tables):
             _keep_rows(seed_dir / "metrics.csv", fieldnames, rows)
-            for kind in ("checkpoints", "resume"):  # saves a killed process left unfinished
-                checkpoint.remove_unfinished(seed_dir / kind)
+            _remove_unfinished(seed_dir)
             checkpoint.delete_after(seed_dir / "checkpoints", int(float(rows[k]["env_steps"])))
             checkpoint.delete_after(seed_dir / "resume", k)
 
