@@ -39,7 +39,7 @@ DISCRETE = {"Bumps-1D", "Bumps-2D", "Minigrid-Memory", "Minigrid-Crossing"}  # S
 CONTINUOUS_ONLY, DISCRETE_ONLY = {"td3", "vrm"}, {"adv_on"}  # the others' configs are refused there
 ON_POLICY = {"ppo", "adv_on", "dpfrl"}  # their cells say "on-policy", not an update rate
 
-LLP_BASELINES = ("bc", "advisor", "bc_sac", "bc2sac")  # of the 2-seed 40.8k comparison on LunarLander-P, those that have finished
+LLP_BASELINES = ("bc", "advisor", "bc_sac", "bc2sac", "sac")  # of the 2-seed 40.8k comparison on LunarLander-P
 
 # (domain, algorithm) -> record folder under docs/data/. Where several current records
 # exist, the one at the highest update rate / largest budget (Car-Flag: the reference's 1
@@ -66,7 +66,7 @@ MANIFEST = {
     **{("Minigrid-Memory", a): f"dpfrl_minigrid_memory_2026-12-22/{a}" for a in ("ppo", "dpfrl")},
     ("Bumps-1D", "adv_on"): "bumps_1d_2026-12-16/on_policy/adv_on",  # the appendix's table 2 settings
     ("Car-Flag", "vrm"): "vrm_car_flag_2026-12-22/vrm",
-    **{("LunarLander-P", a): f"vrm_lunarlander_p_2026-12-22/{a}" for a in ("sac", "vrm")},
+    ("LunarLander-P", "vrm"): "vrm_lunarlander_p_2026-12-22/vrm",
     **{("LunarLander-P", a): f"lunarlander_p_2026-12-23/{a}" for a in LLP_BASELINES},
 }
 # Words added to a cell's note, where its record differs from the row's task.
@@ -118,7 +118,7 @@ COMMANDS = {
     **{f"vrm_lunarlander_p_2026-12-22/{a}": ["cosil compare lunarlander_p --algos sac,vrm --seeds 4 --set train.total_env_steps=10000 --set train.eval_every=2000 --out runs/vrm_lunarlander_p"]
        for a in ("sac", "vrm")},
     "vrm_car_flag_2026-12-22/vrm": ["cosil compare car_flag --algos vrm --seeds 4 --set train.eval_every=1000 --out runs/vrm_car_flag"],
-    **{f"lunarlander_p_2026-12-23/{a}": ["cosil compare lunarlander_p --algos bc,advisor,bc_sac,bc2sac --seeds 2 --no-progress --set train.eval_every=2000 --out runs/llp_40k"]
+    **{f"lunarlander_p_2026-12-23/{a}": ["cosil compare lunarlander_p --algos bc,advisor,bc_sac,bc2sac,sac --seeds 2 --no-progress --set train.eval_every=2000 --out runs/llp_40k"]
        for a in LLP_BASELINES},
     "lunarlander_v_80k_sac": ["cosil compare lunarlander_v --algos sac --seeds 4 --no-progress --set train.total_env_steps=80000 --set train.eval_every=2000 --out runs/lunarlander_80k/lunarlander_v"],
 }
