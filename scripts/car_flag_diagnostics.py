@@ -1,6 +1,7 @@
 """What a Car-Flag policy does at each saved checkpoint of a run: how often it visits the
 blue zone, how often it then reaches green, its Gaussian's log-std and mean, beside the
-training alpha and D that metrics.csv recorded at the same evaluation.
+training alpha and D that metrics.csv recorded at the same evaluation; and, for an
+algorithm with a critic, which way that critic pulls the first action.
 
     python scripts/car_flag_diagnostics.py RUN_DIR [RUN_DIR ...] [--episodes 200]
 
@@ -8,6 +9,14 @@ Deterministic episodes (the policy's mode, as in evaluation) from reset key 0, t
 episodes for every checkpoint. Per seed and checkpoint it prints: success, the fraction
 of episodes that visit the zone, success among those that visit, the mean log-std and
 the mean |pre-tanh mean| over the steps before the episode ends, and D on those steps.
+
+The critic columns ask whether the critic already prefers the zone-first route (the zone
+is right of every start, x in [-0.2, 0.2]; green is left or right at random and unseen at
+the start, so the expert's first action is +-1 at random): at the first step, the actor's
+action a_0 (the share of starts where it is > 0, rightward), the share where dQ/da at a_0 > 0 (the actor's gradient pushes it
+right, toward the zone), and the mean of Q(h_0, +1) - Q(h_0, -1), Q being the smaller of
+the twin critics, as the actor's loss takes it. A critic that pushes right while the actor
+does not go there points at the actor's update; one that does not, at what it has seen.
 """
 import argparse
 import csv
@@ -28,14 +37,34 @@ from cosil_jax.training.train import networks_for, params_template
 from envs_mjx.car_flag import ZONE_CENTER, ZONE_HALF_WIDTH
 
 
+def critic_at_start(networks, critic_params, obs, action):
+    """At each episode's first step: dQ/da at the given action, and Q(+1) - Q(-1)."""
+    prev_action = jnp.zeros((1,) + action.shape)  # nothing done yet, as the rollout starts
+    hs = networks.critic_hidden(critic_params, prev_action, obs[None])
+
+    def q_min(a):
+        return jnp.min(networks.q(critic_params, hs, a[None]), axis=0)[0]
+
+    grad = jax.grad(lambda a: jnp.sum(q_min(a)))(action)  # each start's Q reads its own a only
+    ones = jnp.ones_like(action)
+    return grad[:, 0], q_min(ones) - q_min(-ones)
+
+
 def make_probe(cfg, num_episodes: int):
     env = env_from_config(cfg.env)
-    networks = networks_for(cfg, env, get_algorithm(cfg.algo.name))
+    algorithm = get_algorithm(cfg.algo.name)
+    networks = networks_for(cfg, env, algorithm)
     form = cfg.algo.divergence
 
-    def probe(actor_params, key):
+    def probe(params, key):
+        actor_params = params["actor"]
         state = jax.vmap(env.reset)(jax.random.split(key, num_episodes))
         actor = initial_actor_state(networks, num_episodes)
+        first_action, _ = policy_step(networks, actor_params, actor, state.obs, lambda out: policy_mode(networks, out))
+        start = {"a0_right": jnp.mean(first_action > 0)}
+        if algorithm.critic:
+            grad, q_gap = critic_at_start(networks, params["critic"], state.obs, first_action)
+            start.update(dq_da_right=jnp.mean(grad > 0), q_right_minus_left=jnp.mean(q_gap))
 
         def step(carry, _):
             state, actor, alive, visited, success = carry
@@ -72,6 +101,7 @@ def make_probe(cfg, num_episodes: int):
             "log_std": over_steps(log_std),
             "abs_mean": over_steps(abs_mean),
             "D": over_steps(d),
+            **start,
         }
 
     return jax.jit(probe)
@@ -86,18 +116,21 @@ def main():
         cfg = cj.load_config(run / "config.yaml")
         probe, template = make_probe(cfg, args.episodes), params_template(cfg)
         print(f"## {run} ({cfg.algo.name}, D {cfg.algo.divergence}, {cfg.network.rnn})")
-        print("| seed | env steps | success | zone visits | success if visited | log-std | abs mean | D | train alpha | train D |")
-        print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+        print("| seed | env steps | success | zone visits | success if visited | log-std | abs mean | D | train alpha | train D "
+              "| a_0 > 0 | dQ/da > 0 at a_0 | Q(+1) - Q(-1) |")
+        print("| --- " * 13 + "|")
         for seed in json.loads((run / "run.json").read_text())["seeds"]:
             rows = {float(r["env_steps"]): r for r in csv.DictReader(open(run / f"seed_{seed}" / "metrics.csv"))}
             directory = run / f"seed_{seed}" / "checkpoints"
             for step in checkpoint.all_steps(directory):
                 params = checkpoint.restore(directory, template, step=step)
-                m = {k: float(v) for k, v in probe(params["actor"], jax.random.PRNGKey(0)).items()}
+                m = {k: float(v) for k, v in probe(params, jax.random.PRNGKey(0)).items()}
                 row = rows.get(float(step), {})
                 train = [f"{float(row[k]):.3f}" if row.get(k) else "-" for k in ("train/alpha", "train/divergence")]
                 print(f"| {seed} | {step} | {m['success']:.2f} | {m['zone_visits']:.2f} | {m['success_if_visited']:.2f} "
-                      f"| {m['log_std']:.2f} | {m['abs_mean']:.2f} | {m['D']:.3f} | {train[0]} | {train[1]} |")
+                      f"| {m['log_std']:.2f} | {m['abs_mean']:.2f} | {m['D']:.3f} | {train[0]} | {train[1]} "
+                      f"| {m['a0_right']:.2f} | {m.get('dq_da_right', float('nan')):.2f} "
+                      f"| {m.get('q_right_minus_left', float('nan')):+.3f} |")
 
 
 if __name__ == "__main__":
