@@ -15,8 +15,11 @@ is right of every start, x in [-0.2, 0.2]; green is left or right at random and 
 the start, so the expert's first action is +-1 at random): at the first step, the actor's
 action a_0 (the share of starts where it is > 0, rightward), the share where dQ/da at a_0 > 0 (the actor's gradient pushes it
 right, toward the zone), and the mean of Q(h_0, +1) - Q(h_0, -1), Q being the smaller of
-the twin critics, as the actor's loss takes it. A critic that pushes right while the actor
-does not go there points at the actor's update; one that does not, at what it has seen.
+the twin critics, as the actor's loss takes it. Then along the episodes: the share of the
+steps before the first zone visit where dQ/da > 0, and, over the steps of the episodes that
+never visit, that share beside the share of rightward actions. A critic that pushes right
+while the actor does not go there points at the actor's update; one that does not, at what
+it has seen.
 """
 import argparse
 import csv
@@ -37,17 +40,18 @@ from cosil_jax.training.train import networks_for, params_template
 from envs_mjx.car_flag import ZONE_CENTER, ZONE_HALF_WIDTH
 
 
-def critic_at_start(networks, critic_params, obs, action):
-    """At each episode's first step: dQ/da at the given action, and Q(+1) - Q(-1)."""
-    prev_action = jnp.zeros((1,) + action.shape)  # nothing done yet, as the rollout starts
-    hs = networks.critic_hidden(critic_params, prev_action, obs[None])
+def critic_pull(networks, critic_params, obs, action):
+    """Along [T, N] histories of the deterministic policy: dQ/da at the action taken, and
+    Q(h_t, +1) - Q(h_t, -1), Q the smaller twin, as the actor's loss takes it."""
+    prev_action = jnp.concatenate([jnp.zeros_like(action[:1]), action[:-1]])  # zeros first, as the rollout starts
+    hs = networks.critic_hidden(critic_params, prev_action, obs)
 
     def q_min(a):
-        return jnp.min(networks.q(critic_params, hs, a[None]), axis=0)[0]
+        return jnp.min(networks.q(critic_params, hs, a), axis=0)
 
-    grad = jax.grad(lambda a: jnp.sum(q_min(a)))(action)  # each start's Q reads its own a only
+    grad = jax.grad(lambda a: jnp.sum(q_min(a)))(action)  # each step's Q reads its own a only
     ones = jnp.ones_like(action)
-    return grad[:, 0], q_min(ones) - q_min(-ones)
+    return grad[..., 0], q_min(ones) - q_min(-ones)
 
 
 def make_probe(cfg, num_episodes: int):
@@ -60,11 +64,6 @@ def make_probe(cfg, num_episodes: int):
         actor_params = params["actor"]
         state = jax.vmap(env.reset)(jax.random.split(key, num_episodes))
         actor = initial_actor_state(networks, num_episodes)
-        first_action, _ = policy_step(networks, actor_params, actor, state.obs, lambda out: policy_mode(networks, out))
-        start = {"a0_right": jnp.mean(first_action > 0)}
-        if algorithm.critic:
-            grad, q_gap = critic_at_start(networks, params["critic"], state.obs, first_action)
-            start.update(dq_da_right=jnp.mean(grad > 0), q_right_minus_left=jnp.mean(q_gap))
 
         def step(carry, _):
             state, actor, alive, visited, success = carry
@@ -77,7 +76,7 @@ def make_probe(cfg, num_episodes: int):
             action, actor = policy_step(networks, actor_params, actor, state.obs, choose)
             mean, log_std = outs["out"]
             d = divergence(state.info["expert_action"], mean, form)
-            record = (alive, log_std[:, 0], jnp.abs(mean[:, 0]), d)
+            record = (alive, log_std[:, 0], jnp.abs(mean[:, 0]), d, state.obs, action, alive * (1.0 - visited))
             state = jax.vmap(env.step)(state, action)
             x = state.pipeline_state.qpos[:, 0]
             visited = visited | ((jnp.abs(x - ZONE_CENTER) <= ZONE_HALF_WIDTH) & (alive > 0))
@@ -86,7 +85,7 @@ def make_probe(cfg, num_episodes: int):
             return (state, actor, alive, visited, success), record
 
         init = (state, actor, jnp.ones(num_episodes), jnp.zeros(num_episodes, bool), jnp.zeros(num_episodes))
-        (_, _, _, visited, success), (alive, log_std, abs_mean, d) = jax.lax.scan(
+        (_, _, _, visited, success), (alive, log_std, abs_mean, d, obs, actions, before_zone) = jax.lax.scan(
             step, init, None, length=env.max_episode_steps)
         steps = jnp.sum(alive)
 
@@ -94,6 +93,17 @@ def make_probe(cfg, num_episodes: int):
             return jnp.sum(alive * x) / steps
 
         visits = jnp.mean(visited)
+        pull = {"a0_right": jnp.mean(actions[0] > 0)}
+        if algorithm.critic:
+            grad, q_gap = critic_pull(networks, params["critic"], obs, actions)
+            never = before_zone * (1.0 - visited)  # the steps of episodes that never visit
+
+            def share_right(mask):
+                return jnp.sum(mask * (grad > 0)) / jnp.maximum(jnp.sum(mask), 1)
+
+            pull.update(dq_da_right=jnp.mean(grad[0] > 0), q_right_minus_left=jnp.mean(q_gap[0]),
+                        right_before_zone=share_right(before_zone), right_if_never=share_right(never),
+                        actor_right_if_never=jnp.sum(never * (actions[..., 0] > 0)) / jnp.maximum(jnp.sum(never), 1))
         return {
             "success": jnp.mean(success),
             "zone_visits": visits,
@@ -101,7 +111,7 @@ def make_probe(cfg, num_episodes: int):
             "log_std": over_steps(log_std),
             "abs_mean": over_steps(abs_mean),
             "D": over_steps(d),
-            **start,
+            **pull,
         }
 
     return jax.jit(probe)
@@ -117,8 +127,9 @@ def main():
         probe, template = make_probe(cfg, args.episodes), params_template(cfg)
         print(f"## {run} ({cfg.algo.name}, D {cfg.algo.divergence}, {cfg.network.rnn})")
         print("| seed | env steps | success | zone visits | success if visited | log-std | abs mean | D | train alpha | train D "
-              "| a_0 > 0 | dQ/da > 0 at a_0 | Q(+1) - Q(-1) |")
-        print("| --- " * 13 + "|")
+              "| a_0 > 0 | dQ/da > 0 at a_0 | Q(+1) - Q(-1) at h_0 | dQ/da > 0 before the zone "
+              "| never visiting: dQ/da > 0 | never visiting: a > 0 |")
+        print("| --- " * 16 + "|")
         for seed in json.loads((run / "run.json").read_text())["seeds"]:
             rows = {float(r["env_steps"]): r for r in csv.DictReader(open(run / f"seed_{seed}" / "metrics.csv"))}
             directory = run / f"seed_{seed}" / "checkpoints"
@@ -130,7 +141,8 @@ def main():
                 print(f"| {seed} | {step} | {m['success']:.2f} | {m['zone_visits']:.2f} | {m['success_if_visited']:.2f} "
                       f"| {m['log_std']:.2f} | {m['abs_mean']:.2f} | {m['D']:.3f} | {train[0]} | {train[1]} "
                       f"| {m['a0_right']:.2f} | {m.get('dq_da_right', float('nan')):.2f} "
-                      f"| {m.get('q_right_minus_left', float('nan')):+.3f} |")
+                      f"| {m.get('q_right_minus_left', float('nan')):+.3f} | {m.get('right_before_zone', float('nan')):.2f} "
+                      f"| {m.get('right_if_never', float('nan')):.2f} | {m.get('actor_right_if_never', float('nan')):.2f} |")
 
 
 if __name__ == "__main__":
