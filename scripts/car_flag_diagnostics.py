@@ -1,7 +1,8 @@
 """What a Car-Flag policy does at each saved checkpoint of a run: how often it visits the
 blue zone, how often it then reaches green, its Gaussian's log-std and mean, beside the
 training alpha and D that metrics.csv recorded at the same evaluation; and, for an
-algorithm with a critic, which way that critic pulls the first action.
+algorithm with a critic, which way that critic pulls the actions, at the first step and
+along the episodes.
 
     python scripts/car_flag_diagnostics.py RUN_DIR [RUN_DIR ...] [--episodes 200]
 
@@ -13,8 +14,8 @@ the mean |pre-tanh mean| over the steps before the episode ends, and D on those 
 The critic columns ask whether the critic already prefers the zone-first route (the zone
 is right of every start, x in [-0.2, 0.2]; green is left or right at random and unseen at
 the start, so the expert's first action is +-1 at random): at the first step, the actor's
-action a_0 (the share of starts where it is > 0, rightward), the share where dQ/da at a_0 > 0 (the actor's gradient pushes it
-right, toward the zone), and the mean of Q(h_0, +1) - Q(h_0, -1), Q being the smaller of
+action a_0 (the share of starts where it is > 0, rightward), the share where dQ/da at
+a_0 > 0 (the actor's gradient pushes it right, toward the zone), and the mean of Q(h_0, +1) - Q(h_0, -1), Q being the smaller of
 the twin critics, as the actor's loss takes it. Then along the episodes: the share of the
 steps before the first zone visit where dQ/da > 0, and, over the steps of the episodes that
 never visit, that share beside the share of rightward actions. A critic that pushes right
