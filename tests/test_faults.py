@@ -6,6 +6,7 @@ bit). scripts/fault_injection.py repeats the SIGKILL at random points."""
 import csv
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -162,10 +163,14 @@ def test_a_full_disk_stops_the_run_and_keeps_the_last_checkpoint(tmp_path):
         out = disk / "run"
         code, _, err = finish(cosil("train", CONFIG, "--out", str(out), "--no-progress", *SETS))
         assert code == 1, err
-        # One line names the seed, the step and the cause (orbax's threads log their own
-        # tracebacks around it).
-        ours = [line for line in err.splitlines() if line.startswith("error: seed 0: saving the checkpoint of env step")]
-        assert len(ours) == 1 and "No space left on device" in ours[0], err[-3000:]
+        # One line names the seed, the step and the cause: the disk fills in the save of a
+        # checkpoint or, when the checkpoint thread's save just fits, in the write of the
+        # next metrics row; which one comes first depends on the machine's load. Orbax's
+        # threads write their own tracebacks to the same stream, and one left without its
+        # newline can run into the start of ours, so the line is searched, not matched.
+        said = r"error: seed 0: (saving the checkpoint|writing the metrics) of env step \d+ .*No space left on device"
+        ours = [line for line in err.splitlines() if re.search(said, line)]
+        assert len(ours) == 1, err[-3000:]
         cfg = load_config(out / "config.yaml")
         step, params, damaged = checkpoint.restore_latest_good(out / "seed_0" / "checkpoints", params_template(cfg))
         assert not damaged and 0 < step < 1600 + 320
