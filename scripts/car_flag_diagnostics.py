@@ -99,12 +99,12 @@ def make_probe(cfg, num_episodes: int):
             grad, q_gap = critic_pull(networks, params["critic"], obs, actions)
             never = before_zone * (1.0 - visited)  # the steps of episodes that never visit
 
-            def share_right(mask):
-                return jnp.sum(mask * (grad > 0)) / jnp.maximum(jnp.sum(mask), 1)
+            def share(mask, x):
+                return jnp.sum(mask * x) / jnp.maximum(jnp.sum(mask), 1)
 
             pull.update(dq_da_right=jnp.mean(grad[0] > 0), q_right_minus_left=jnp.mean(q_gap[0]),
-                        right_before_zone=share_right(before_zone), right_if_never=share_right(never),
-                        actor_right_if_never=jnp.sum(never * (actions[..., 0] > 0)) / jnp.maximum(jnp.sum(never), 1))
+                        right_before_zone=share(before_zone, grad > 0), right_if_never=share(never, grad > 0),
+                        actor_right_if_never=share(never, actions[..., 0] > 0))
         return {
             "success": jnp.mean(success),
             "zone_visits": visits,
