@@ -34,6 +34,11 @@ def main():
     parser.add_argument("--to", required=True, type=Path, help="e.g. docs/data/car_flag_2026-12-16")
     args = parser.parse_args()
     for run in args.runs:
+        # One run named like --to's last folder would land at DIR/<name>/<name>: the
+        # easy misreading of the one-run form, so it is refused rather than nested.
+        if args.to.name == run.name:
+            raise SystemExit(f"--to {args.to} ends in the run's own name {run.name!r}: "
+                             f"give the folder above it, --to {args.to.parent}, to keep it at {args.to}")
         dest = args.to / run.name
         dest.mkdir(parents=True, exist_ok=True)
         print(f"{run} -> {dest}: {len(keep(run, dest))} files")
