@@ -42,17 +42,17 @@ from envs_mjx.car_flag import ZONE_CENTER, ZONE_HALF_WIDTH
 
 
 def critic_pull(networks, critic_params, obs, action):
-    """Along [T, N] histories of the deterministic policy: dQ/da at the action taken, and
-    Q(h_t, +1) - Q(h_t, -1), Q the smaller twin, as the actor's loss takes it."""
+    """Along [T, N] histories of the deterministic policy: dQ/da at the action taken, and at
+    the first step Q(h_0, +1) - Q(h_0, -1), Q the smaller twin, as the actor's loss takes it."""
     prev_action = jnp.concatenate([jnp.zeros_like(action[:1]), action[:-1]])  # zeros first, as the rollout starts
     hs = networks.critic_hidden(critic_params, prev_action, obs)
 
-    def q_min(a):
-        return jnp.min(networks.q(critic_params, hs, a), axis=0)
+    def q_min(h, a):
+        return jnp.min(networks.q(critic_params, h, a), axis=0)
 
-    grad = jax.grad(lambda a: jnp.sum(q_min(a)))(action)  # each step's Q reads its own a only
-    ones = jnp.ones_like(action)
-    return grad[..., 0], q_min(ones) - q_min(-ones)
+    grad = jax.grad(lambda a: jnp.sum(q_min(hs, a)))(action)  # each step's Q reads its own a only
+    ones = jnp.ones_like(action[0])
+    return grad[..., 0], q_min(hs[0], ones) - q_min(hs[0], -ones)
 
 
 def make_probe(cfg, num_episodes: int):
@@ -96,13 +96,13 @@ def make_probe(cfg, num_episodes: int):
         visits = jnp.mean(visited)
         pull = {"a0_right": jnp.mean(actions[0] > 0)}
         if algorithm.critic:
-            grad, q_gap = critic_pull(networks, params["critic"], obs, actions)
+            grad, q_gap0 = critic_pull(networks, params["critic"], obs, actions)
             never = before_zone * (1.0 - visited)  # the steps of episodes that never visit
 
             def share(mask, x):
                 return jnp.sum(mask * x) / jnp.maximum(jnp.sum(mask), 1)
 
-            pull.update(dq_da_right=jnp.mean(grad[0] > 0), q_right_minus_left=jnp.mean(q_gap[0]),
+            pull.update(dq_da_right=jnp.mean(grad[0] > 0), q_right_minus_left=jnp.mean(q_gap0),
                         right_before_zone=share(before_zone, grad > 0), right_if_never=share(never, grad > 0),
                         actor_right_if_never=share(never, actions[..., 0] > 0))
         return {
