@@ -20,7 +20,10 @@ the twin critics, as the actor's loss takes it. Then along the episodes: the sha
 steps before the first zone visit where dQ/da > 0, and, over the steps of the episodes that
 never visit, that share beside the share of rightward actions. A critic that pushes right
 while the actor does not go there points at the actor's update; one that does not, at what
-it has seen.
+it has seen. Last, for COSIL, whose actor loss per step is alpha D - Q: the mean size over
+the steps of the critic's pull on the pre-tanh mean (|dQ/da| times tanh' at the mode's
+action) beside the imitation term's (alpha |dD/dmean|, at the training alpha of the same
+evaluation), and the critic's share of the two.
 """
 import argparse
 import csv
@@ -76,8 +79,11 @@ def make_probe(cfg, num_episodes: int):
 
             action, actor = policy_step(networks, actor_params, actor, state.obs, choose)
             mean, log_std = outs["out"]
-            d = divergence(state.info["expert_action"], mean, form)
-            record = (alive, log_std[:, 0], jnp.abs(mean[:, 0]), d, state.obs, action, alive * (1.0 - visited))
+            expert = state.info["expert_action"]
+            d = divergence(expert, mean, form)
+            # dD/dmean: the imitation term's pull on the mean, which COSIL's actor weighs by alpha.
+            d_grad = jax.grad(lambda m: jnp.sum(divergence(expert, m, form)))(mean)[:, 0]
+            record = (alive, log_std[:, 0], jnp.abs(mean[:, 0]), d, state.obs, action, alive * (1.0 - visited), d_grad)
             state = jax.vmap(env.step)(state, action)
             x = state.pipeline_state.qpos[:, 0]
             visited = visited | ((jnp.abs(x - ZONE_CENTER) <= ZONE_HALF_WIDTH) & (alive > 0))
@@ -86,7 +92,7 @@ def make_probe(cfg, num_episodes: int):
             return (state, actor, alive, visited, success), record
 
         init = (state, actor, jnp.ones(num_episodes), jnp.zeros(num_episodes, bool), jnp.zeros(num_episodes))
-        (_, _, _, visited, success), (alive, log_std, abs_mean, d, obs, actions, before_zone) = jax.lax.scan(
+        (_, _, _, visited, success), (alive, log_std, abs_mean, d, obs, actions, before_zone, d_grad) = jax.lax.scan(
             step, init, None, length=env.max_episode_steps)
         steps = jnp.sum(alive)
 
@@ -104,7 +110,10 @@ def make_probe(cfg, num_episodes: int):
 
             pull.update(dq_da_right=jnp.mean(grad[0] > 0), q_right_minus_left=jnp.mean(q_gap0),
                         right_before_zone=share(before_zone, grad > 0), right_if_never=share(never, grad > 0),
-                        actor_right_if_never=share(never, actions[..., 0] > 0))
+                        actor_right_if_never=share(never, actions[..., 0] > 0),
+                        # The critic's pull on the pre-tanh mean: dQ/da times tanh' at the mode's action.
+                        abs_dq_dmean=over_steps(jnp.abs(grad * (1.0 - actions[..., 0] ** 2))),
+                        abs_dd_dmean=over_steps(jnp.abs(d_grad)))
         return {
             "success": jnp.mean(success),
             "zone_visits": visits,
@@ -129,8 +138,8 @@ def main():
         print(f"## {run} ({cfg.algo.name}, D {cfg.algo.divergence}, {cfg.network.rnn})")
         print("| seed | env steps | success | zone visits | success if visited | log-std | abs mean | D | train alpha | train D "
               "| a_0 > 0 | dQ/da > 0 at a_0 | Q(+1) - Q(-1) at h_0 | dQ/da > 0 before the zone "
-              "| never visiting: dQ/da > 0 | never visiting: a > 0 |")
-        print("| --- " * 16 + "|")
+              "| never visiting: dQ/da > 0 | never visiting: a > 0 | abs dQ/dmean | alpha abs dD/dmean | critic's share |")
+        print("| --- " * 19 + "|")
         for seed in json.loads((run / "run.json").read_text())["seeds"]:
             rows = {float(r["env_steps"]): r for r in csv.DictReader(open(run / f"seed_{seed}" / "metrics.csv"))}
             directory = run / f"seed_{seed}" / "checkpoints"
@@ -139,11 +148,16 @@ def main():
                 m = {k: float(v) for k, v in probe(params, jax.random.PRNGKey(0)).items()}
                 row = rows.get(float(step), {})
                 train = [f"{float(row[k]):.3f}" if row.get(k) else "-" for k in ("train/alpha", "train/divergence")]
+                # COSIL's actor loss per step is alpha D - Q: the two pulls on its mean, at the training alpha.
+                pulls = "| - | - | - |"
+                if cfg.algo.name == "cosil" and row.get("train/alpha") and "abs_dq_dmean" in m:
+                    q_pull, d_pull = m["abs_dq_dmean"], float(row["train/alpha"]) * m["abs_dd_dmean"]
+                    pulls = f"| {q_pull:.3f} | {d_pull:.3f} | {q_pull / max(q_pull + d_pull, 1e-12):.2f} |"
                 print(f"| {seed} | {step} | {m['success']:.2f} | {m['zone_visits']:.2f} | {m['success_if_visited']:.2f} "
                       f"| {m['log_std']:.2f} | {m['abs_mean']:.2f} | {m['D']:.3f} | {train[0]} | {train[1]} "
                       f"| {m['a0_right']:.2f} | {m.get('dq_da_right', float('nan')):.2f} "
                       f"| {m.get('q_right_minus_left', float('nan')):+.3f} | {m.get('right_before_zone', float('nan')):.2f} "
-                      f"| {m.get('right_if_never', float('nan')):.2f} | {m.get('actor_right_if_never', float('nan')):.2f} |")
+                      f"| {m.get('right_if_never', float('nan')):.2f} | {m.get('actor_right_if_never', float('nan')):.2f} {pulls}")
 
 
 if __name__ == "__main__":
