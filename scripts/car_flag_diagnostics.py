@@ -150,7 +150,7 @@ def main():
                 train = [f"{float(row[k]):.3f}" if row.get(k) else "-" for k in ("train/alpha", "train/divergence")]
                 # COSIL's actor loss per step is alpha D - Q: the two pulls on its mean, at the training alpha.
                 pulls = "| - | - | - |"
-                if cfg.algo.name == "cosil" and row.get("train/alpha") and "abs_dq_dmean" in m:
+                if cfg.algo.name == "cosil" and row.get("train/alpha"):  # COSIL has a critic, so the pulls are in m
                     q_pull, d_pull = m["abs_dq_dmean"], float(row["train/alpha"]) * m["abs_dd_dmean"]
                     pulls = f"| {q_pull:.3f} | {d_pull:.3f} | {q_pull / max(q_pull + d_pull, 1e-12):.2f} |"
                 print(f"| {seed} | {step} | {m['success']:.2f} | {m['zone_visits']:.2f} | {m['success_if_visited']:.2f} "
