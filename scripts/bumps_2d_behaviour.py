@@ -19,22 +19,20 @@ episodes for every checkpoint. Per seed and checkpoint it prints:
 - the training alpha and D that metrics.csv recorded at the same evaluation.
 """
 import argparse
-import csv
-import json
 from pathlib import Path
 
 import jax
 import jax.numpy as jnp
 
-import cosil_jax as cj
 from cosil_jax.algorithms.actor_critic import masked_mean, previous_actions
 from cosil_jax.algorithms.registry import get_algorithm
+from cosil_jax.cli.run_dirs import run_config
 from cosil_jax.envs import env_from_config
 from cosil_jax.nets.exploration import policy_mode
-from cosil_jax.storage import checkpoint
 from cosil_jax.training.rollout import initial_actor_state, policy_step
-from cosil_jax.training.train import networks_for, params_template
+from cosil_jax.training.train import networks_for
 from envs_mjx.bumps_2d import STAY
+from probe_runs import checkpoints, train_columns
 
 
 def make_probe(cfg, num_episodes: int):
@@ -115,24 +113,16 @@ def main():
     columns = ("success", "big", "small", "both", "early_stay", "stuck", "after_both", "p_stay_early", "p_stay_late",
                "q_stay_early", "q_move_early")
     for run in map(Path, args.runs):
-        cfg = cj.load_config(run / "config.yaml")
-        probe, template = make_probe(cfg, args.episodes), params_template(cfg)
+        cfg, _ = run_config(run)
+        probe = make_probe(cfg, args.episodes)
         print(f"## {run} ({cfg.algo.name}, {cfg.network.rnn})")
         print("| seed | env steps | " + " | ".join(columns) + " | train alpha | train D |")
         print("| --- " * (len(columns) + 4) + "|")
-        for seed in json.loads((run / "run.json").read_text())["seeds"]:
-            rows = {float(r["env_steps"]): r for r in csv.DictReader(open(run / f"seed_{seed}" / "metrics.csv"))}
-            directory = run / f"seed_{seed}" / "checkpoints"
-            for step in checkpoint.all_steps(directory):
-                if args.steps and step not in args.steps:
-                    continue
-                params = checkpoint.restore(directory, template, step=step)
-                m = {k: float(v) for k, v in probe(params["actor"], params["critic"], jax.random.PRNGKey(0)).items()}
-                row = rows.get(float(step), {})
-                train = [f"{float(row[k]):.3f}" if row.get(k) else "-" for k in ("train/alpha", "train/divergence")]
-                print(f"| {seed} | {step} | " + " | ".join(f"{m[c]:.2f}" for c in columns)
-                      + f" | {train[0]} | {train[1]} |", flush=True)
-
+        for seed, step, params, row in checkpoints(run, args.steps):
+            m = {k: float(v) for k, v in probe(params["actor"], params["critic"], jax.random.PRNGKey(0)).items()}
+            train = train_columns(row)
+            print(f"| {seed} | {step} | " + " | ".join(f"{m[c]:.2f}" for c in columns)
+                  + f" | {train[0]} | {train[1]} |", flush=True)
 
 if __name__ == "__main__":
     main()

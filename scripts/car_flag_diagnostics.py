@@ -26,22 +26,20 @@ action) beside the imitation term's (alpha |dD/dmean|, at the training alpha of 
 evaluation), and the critic's share of the two.
 """
 import argparse
-import csv
-import json
 from pathlib import Path
 
 import jax
 import jax.numpy as jnp
 
-import cosil_jax as cj
 from cosil_jax.algorithms.divergence import divergence
 from cosil_jax.algorithms.registry import get_algorithm
+from cosil_jax.cli.run_dirs import run_config
 from cosil_jax.envs import env_from_config
 from cosil_jax.nets.exploration import policy_mode
-from cosil_jax.storage import checkpoint
 from cosil_jax.training.rollout import initial_actor_state, policy_step
-from cosil_jax.training.train import networks_for, params_template
+from cosil_jax.training.train import networks_for
 from envs_mjx.car_flag import ZONE_CENTER, ZONE_HALF_WIDTH
+from probe_runs import checkpoints, train_columns
 
 
 def critic_pull(networks, critic_params, obs, action):
@@ -131,33 +129,29 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("runs", nargs="+")
     parser.add_argument("--episodes", type=int, default=200)
+    parser.add_argument("--steps", type=int, nargs="*", help="only these checkpoints (env steps)")
     args = parser.parse_args()
     for run in map(Path, args.runs):
-        cfg = cj.load_config(run / "config.yaml")
-        probe, template = make_probe(cfg, args.episodes), params_template(cfg)
+        cfg, _ = run_config(run)
+        probe = make_probe(cfg, args.episodes)
         print(f"## {run} ({cfg.algo.name}, D {cfg.algo.divergence}, {cfg.network.rnn})")
         print("| seed | env steps | success | zone visits | success if visited | log-std | abs mean | D | train alpha | train D "
               "| a_0 > 0 | dQ/da > 0 at a_0 | Q(+1) - Q(-1) at h_0 | dQ/da > 0 before the zone "
               "| never visiting: dQ/da > 0 | never visiting: a > 0 | abs dQ/dmean | alpha abs dD/dmean | critic's share |")
         print("| --- " * 19 + "|")
-        for seed in json.loads((run / "run.json").read_text())["seeds"]:
-            rows = {float(r["env_steps"]): r for r in csv.DictReader(open(run / f"seed_{seed}" / "metrics.csv"))}
-            directory = run / f"seed_{seed}" / "checkpoints"
-            for step in checkpoint.all_steps(directory):
-                params = checkpoint.restore(directory, template, step=step)
-                m = {k: float(v) for k, v in probe(params, jax.random.PRNGKey(0)).items()}
-                row = rows.get(float(step), {})
-                train = [f"{float(row[k]):.3f}" if row.get(k) else "-" for k in ("train/alpha", "train/divergence")]
-                # COSIL's actor loss per step is alpha D - Q: the two pulls on its mean, at the training alpha.
-                pulls = "| - | - | - |"
-                if cfg.algo.name == "cosil" and row.get("train/alpha"):  # COSIL has a critic, so the pulls are in m
-                    q_pull, d_pull = m["abs_dq_dmean"], float(row["train/alpha"]) * m["abs_dd_dmean"]
-                    pulls = f"| {q_pull:.3f} | {d_pull:.3f} | {q_pull / max(q_pull + d_pull, 1e-12):.2f} |"
-                print(f"| {seed} | {step} | {m['success']:.2f} | {m['zone_visits']:.2f} | {m['success_if_visited']:.2f} "
-                      f"| {m['log_std']:.2f} | {m['abs_mean']:.2f} | {m['D']:.3f} | {train[0]} | {train[1]} "
-                      f"| {m['a0_right']:.2f} | {m.get('dq_da_right', float('nan')):.2f} "
-                      f"| {m.get('q_right_minus_left', float('nan')):+.3f} | {m.get('right_before_zone', float('nan')):.2f} "
-                      f"| {m.get('right_if_never', float('nan')):.2f} | {m.get('actor_right_if_never', float('nan')):.2f} {pulls}")
+        for seed, step, params, row in checkpoints(run, args.steps):
+            m = {k: float(v) for k, v in probe(params, jax.random.PRNGKey(0)).items()}
+            train = train_columns(row)
+            # COSIL's actor loss per step is alpha D - Q: the two pulls on its mean, at the training alpha.
+            pulls = "| - | - | - |"
+            if cfg.algo.name == "cosil" and row.get("train/alpha"):  # COSIL has a critic, so the pulls are in m
+                q_pull, d_pull = m["abs_dq_dmean"], float(row["train/alpha"]) * m["abs_dd_dmean"]
+                pulls = f"| {q_pull:.3f} | {d_pull:.3f} | {q_pull / max(q_pull + d_pull, 1e-12):.2f} |"
+            print(f"| {seed} | {step} | {m['success']:.2f} | {m['zone_visits']:.2f} | {m['success_if_visited']:.2f} "
+                  f"| {m['log_std']:.2f} | {m['abs_mean']:.2f} | {m['D']:.3f} | {train[0]} | {train[1]} "
+                  f"| {m['a0_right']:.2f} | {m.get('dq_da_right', float('nan')):.2f} "
+                  f"| {m.get('q_right_minus_left', float('nan')):+.3f} | {m.get('right_before_zone', float('nan')):.2f} "
+                  f"| {m.get('right_if_never', float('nan')):.2f} | {m.get('actor_right_if_never', float('nan')):.2f} {pulls}")
 
 
 if __name__ == "__main__":
