@@ -45,8 +45,7 @@ LLP_BASELINES = ("bc", "advisor", "bc_sac", "bc2sac", "sac")  # of the 2-seed 40
 # exist, the one at the highest update rate / largest budget (Car-Flag: the reference's 1
 # update per env step for COSIL, BC, SAC; the 0.25 comparison for the rest).
 MANIFEST = {
-    ("Car-Flag", "cosil"): "car_flag_2026-12-16/reference/cosil",
-    ("Car-Flag", "bc"): "car_flag_2026-12-16/reference/bc",
+    **{("Car-Flag", a): f"car_flag_2026-12-24/{a}" for a in ("cosil", "bc")},
     ("Car-Flag", "sac"): "car_flag_2026-12-16/reference/sac",
     **{("Car-Flag", a): f"car_flag_2026-12-16/compare/{a}" for a in ("dagger", "bc2sac", "bc_sac", "advisor", "td3")},
     **{("Bumps-1D", a): f"bumps_1d_2026-12-16/compare/{a}" for a in ("cosil", "bc", "sac")},
@@ -95,8 +94,8 @@ C = {
     "cf_ref": "cosil compare car_flag --algos {a} --seeds 4 --no-progress --set train.total_env_steps=10000 --set train.eval_every=1000 --out runs/ref_{a}",
 }
 COMMANDS = {
-    "car_flag_2026-12-16/reference/cosil": ["bash scripts/car_flag_reference.sh 10000 runs/car_flag_reference"],
-    "car_flag_2026-12-16/reference/bc": [C["cf_ref"].format(a="bc")],
+    **{f"car_flag_2026-12-24/{a}": ["cosil compare car_flag --algos cosil,bc --seeds 2 --no-progress --set train.total_env_steps=40000 --set train.eval_every=1000 --out runs/car_flag_40k"]
+       for a in ("cosil", "bc")},
     "car_flag_2026-12-16/reference/sac": [C["cf_ref"].format(a="sac")],
     **{f"car_flag_2026-12-16/compare/{a}": ["bash scripts/compare.sh car_flag 10000 runs/compare_car_flag_zone"]
        for a in ("dagger", "bc2sac", "bc_sac", "advisor", "td3")},
