@@ -2,7 +2,7 @@
 """The paper's main comparison as one table, computed from the records under docs/data/.
 
     python3 docs/data/paper_table.py            # rewrites the table in the three files below
-    python3 docs/data/paper_table.py --add Bumps-1D cosil runs/b1d_ref/cosil
+    python3 docs/data/paper_table.py --add Bumps-1D dagger runs/b1d_ref/dagger
 
 It writes docs/data/paper_table.md, and the part between the markers
 <!-- paper table: made by docs/data/paper_table.py --> and <!-- end of the paper table -->
@@ -16,9 +16,9 @@ Only runs under the current task rules (docs/results.md, "Task rules") are liste
 Checks: every MANIFEST folder exists, every command of COMMANDS appears verbatim on its
 domain's page (PAGES), and that page links to the record.
 `--add DOMAIN ALGO FOLDER` (repeatable, FOLDER relative to the repository root) adds or
-replaces one manifest entry without editing this file: e.g. the Bumps-1D runs at one
-update per env step in runs/b1d_ref/{cosil,bc,dagger}, once finished (better: copy them
-under docs/data/ and add them to MANIFEST and COMMANDS below). Stdlib only.
+replaces one manifest entry without editing this file: e.g. the rest of the Bumps-1D list
+at one update per env step in runs/b1d_ref/, once finished (better: copy them under
+docs/data/ and add them to MANIFEST and COMMANDS below). Stdlib only.
 """
 import argparse, csv, json, os, re, statistics
 
@@ -48,7 +48,8 @@ MANIFEST = {
     **{("Car-Flag", a): f"car_flag_2026-12-24/{a}" for a in ("cosil", "bc")},
     ("Car-Flag", "sac"): "car_flag_2026-12-16/reference/sac",
     **{("Car-Flag", a): f"car_flag_2026-12-16/compare/{a}" for a in ("dagger", "bc2sac", "bc_sac", "advisor", "td3")},
-    **{("Bumps-1D", a): f"bumps_1d_2026-12-16/compare/{a}" for a in ("cosil", "bc", "sac")},
+    **{("Bumps-1D", a): f"bumps_1d_2026-12-24/{a}" for a in ("cosil", "bc")},
+    ("Bumps-1D", "sac"): "bumps_1d_2026-12-16/compare/sac",
     ("Bumps-2D", "cosil"): "bumps_2d_2026-12-17/u1/cosil",
     ("Bumps-2D", "bc"): "bumps_2d_2026-12-17/bc",
     ("Bumps-2D", "sac"): "bumps_2d_2026-12-17/sac",
@@ -99,7 +100,8 @@ COMMANDS = {
     "car_flag_2026-12-16/reference/sac": [C["cf_ref"].format(a="sac")],
     **{f"car_flag_2026-12-16/compare/{a}": ["bash scripts/compare.sh car_flag 10000 runs/compare_car_flag_zone"]
        for a in ("dagger", "bc2sac", "bc_sac", "advisor", "td3")},
-    **{f"bumps_1d_2026-12-16/compare/{a}": [C["b1d"]] for a in ("cosil", "bc", "sac")},
+    "bumps_1d_2026-12-16/compare/sac": [C["b1d"]],
+    **{f"bumps_1d_2026-12-24/{a}": ["cosil compare bumps_1d --seeds 4 --no-progress --out runs/b1d_ref"] for a in ("cosil", "bc")},
     "bumps_2d_2026-12-17/u1/cosil": ["cosil compare bumps_2d --algos cosil --seeds 4 --no-progress --set train.num_envs=4 --set train.updates_per_step=1.0 --set train.pack_buckets=2 --set train.eval_every=2500 --set train.total_env_steps=50000 --out runs/b2d_u1"],
     "bumps_2d_2026-12-17/bc": ["cosil compare bumps_2d --algos bc --seeds 4 --no-progress --set train.num_envs=4 --set train.updates_per_step=0.25 --set train.eval_every=5000 --set train.total_env_steps=50000 --out runs/compare_bumps_2d_bc"],
     "bumps_2d_2026-12-17/sac": ["cosil compare bumps_2d --algos sac --seeds 4 --no-progress --set train.num_envs=4 --set train.updates_per_step=0.25 --set train.pack_buckets=2 --set train.eval_every=2500 --set train.total_env_steps=50000 --out runs/b2d_sac"],
