@@ -48,7 +48,7 @@ MANIFEST = {
     **{("Car-Flag", a): f"car_flag_2026-12-24/{a}" for a in ("cosil", "bc")},
     ("Car-Flag", "sac"): "car_flag_2026-12-16/reference/sac",
     **{("Car-Flag", a): f"car_flag_2026-12-16/compare/{a}" for a in ("dagger", "bc2sac", "bc_sac", "advisor", "td3")},
-    **{("Bumps-1D", a): f"bumps_1d_2026-12-24/{a}" for a in ("cosil", "bc")},
+    **{("Bumps-1D", a): f"bumps_1d_2026-12-24/{a}" for a in ("cosil", "bc", "dagger")},
     ("Bumps-1D", "sac"): "bumps_1d_2026-12-16/compare/sac",
     ("Bumps-2D", "cosil"): "bumps_2d_2026-12-17/u1/cosil",
     ("Bumps-2D", "bc"): "bumps_2d_2026-12-17/bc",
@@ -101,7 +101,7 @@ COMMANDS = {
     **{f"car_flag_2026-12-16/compare/{a}": ["bash scripts/compare.sh car_flag 10000 runs/compare_car_flag_zone"]
        for a in ("dagger", "bc2sac", "bc_sac", "advisor", "td3")},
     "bumps_1d_2026-12-16/compare/sac": [C["b1d"]],
-    **{f"bumps_1d_2026-12-24/{a}": ["cosil compare bumps_1d --seeds 4 --no-progress --out runs/b1d_ref"] for a in ("cosil", "bc")},
+    **{f"bumps_1d_2026-12-24/{a}": ["cosil compare bumps_1d --seeds 4 --no-progress --out runs/b1d_ref"] for a in ("cosil", "bc", "dagger")},
     "bumps_2d_2026-12-17/u1/cosil": ["cosil compare bumps_2d --algos cosil --seeds 4 --no-progress --set train.num_envs=4 --set train.updates_per_step=1.0 --set train.pack_buckets=2 --set train.eval_every=2500 --set train.total_env_steps=50000 --out runs/b2d_u1"],
     "bumps_2d_2026-12-17/bc": ["cosil compare bumps_2d --algos bc --seeds 4 --no-progress --set train.num_envs=4 --set train.updates_per_step=0.25 --set train.eval_every=5000 --set train.total_env_steps=50000 --out runs/compare_bumps_2d_bc"],
     "bumps_2d_2026-12-17/sac": ["cosil compare bumps_2d --algos sac --seeds 4 --no-progress --set train.num_envs=4 --set train.updates_per_step=0.25 --set train.pack_buckets=2 --set train.eval_every=2500 --set train.total_env_steps=50000 --out runs/b2d_sac"],
