@@ -51,11 +51,14 @@ def every_start():
     return x, bumps, gap, weight
 
 
+STARTS = every_start()  # the same 507 starts for the probe and for weighing its outcomes
+
+
 def make_probe(cfg, expert: bool):
     """A jitted probe: actor params -> per-start outcome index [N] and felt flag [N]."""
     env = env_from_config(cfg.env)
     networks = networks_for(cfg, env, get_algorithm(cfg.algo.name))
-    x0, bumps0, _, _ = every_start()
+    x0, bumps0, _, _ = STARTS
     num = len(x0)
 
     def probe(actor_params):
@@ -88,7 +91,7 @@ def make_probe(cfg, expert: bool):
 
 
 def row(outcome, felt):
-    _, _, gap, weight = every_start()
+    _, _, gap, weight = STARTS
     outcome, felt = np.asarray(outcome), np.asarray(felt)
     rates = [float(np.sum(weight * (outcome == k))) for k in range(len(OUTCOMES))]
     by_gap = [float(np.sum(weight * (outcome == 0) * (gap == g)) / np.sum(weight * (gap == g))) for g in range(3)]

@@ -124,5 +124,6 @@ def main():
             print(f"| {seed} | {step} | " + " | ".join(f"{m[c]:.2f}" for c in columns)
                   + f" | {train[0]} | {train[1]} |", flush=True)
 
+
 if __name__ == "__main__":
     main()
