@@ -40,6 +40,7 @@ CONTINUOUS_ONLY, DISCRETE_ONLY = {"td3", "vrm"}, {"adv_on"}  # the others' confi
 ON_POLICY = {"ppo", "adv_on", "dpfrl"}  # their cells say "on-policy", not an update rate
 
 LLP_BASELINES = ("bc", "advisor", "bc_sac", "bc2sac", "sac")  # of the 2-seed 40.8k comparison on LunarLander-P
+B1D_REF = ("cosil", "bc", "dagger", "sac")  # finished so far in Bumps-1D's comparison at 1 update per env step
 
 # (domain, algorithm) -> record folder under docs/data/. Where several current records
 # exist, the one at the highest update rate / largest budget (Car-Flag: the reference's 1
@@ -48,8 +49,7 @@ MANIFEST = {
     **{("Car-Flag", a): f"car_flag_2026-12-24/{a}" for a in ("cosil", "bc")},
     ("Car-Flag", "sac"): "car_flag_2026-12-16/reference/sac",
     **{("Car-Flag", a): f"car_flag_2026-12-16/compare/{a}" for a in ("dagger", "bc2sac", "bc_sac", "advisor", "td3")},
-    **{("Bumps-1D", a): f"bumps_1d_2026-12-24/{a}" for a in ("cosil", "bc", "dagger")},
-    ("Bumps-1D", "sac"): "bumps_1d_2026-12-16/compare/sac",
+    **{("Bumps-1D", a): f"bumps_1d_2026-12-24/{a}" for a in B1D_REF},
     ("Bumps-2D", "cosil"): "bumps_2d_2026-12-17/u1/cosil",
     ("Bumps-2D", "bc"): "bumps_2d_2026-12-17/bc",
     ("Bumps-2D", "sac"): "bumps_2d_2026-12-17/sac",
@@ -90,7 +90,6 @@ EXPERT = {
 # Record folder -> the command(s) that made it, quoted from its domain's page under docs/results/
 # (each checked below). Fragments in parentheses or starting with # are notes, quoted as they are.
 C = {
-    "b1d": "cosil compare bumps_1d --algos cosil,bc,sac --seeds 4 --no-progress --set train.num_envs=4 --set train.updates_per_step=0.25 --set train.eval_every=2400 --set train.total_env_steps=9600 --out runs/compare_bumps_1d_rule16",
     "mem": "cosil compare minigrid_memory --algos {a} --seeds 4 --no-progress --set env.kwargs.size=7 --set train.pack_buckets=2 --set train.num_envs=4 --set train.updates_per_step=0.25 --set train.eval_every=2500 --set train.total_env_steps=20000 --out runs/mem7i_{a}",
     "cf_ref": "cosil compare car_flag --algos {a} --seeds 4 --no-progress --set train.total_env_steps=10000 --set train.eval_every=1000 --out runs/ref_{a}",
 }
@@ -100,8 +99,7 @@ COMMANDS = {
     "car_flag_2026-12-16/reference/sac": [C["cf_ref"].format(a="sac")],
     **{f"car_flag_2026-12-16/compare/{a}": ["bash scripts/compare.sh car_flag 10000 runs/compare_car_flag_zone"]
        for a in ("dagger", "bc2sac", "bc_sac", "advisor", "td3")},
-    "bumps_1d_2026-12-16/compare/sac": [C["b1d"]],
-    **{f"bumps_1d_2026-12-24/{a}": ["cosil compare bumps_1d --seeds 4 --no-progress --out runs/b1d_ref"] for a in ("cosil", "bc", "dagger")},
+    **{f"bumps_1d_2026-12-24/{a}": ["cosil compare bumps_1d --seeds 4 --no-progress --out runs/b1d_ref"] for a in B1D_REF},
     "bumps_2d_2026-12-17/u1/cosil": ["cosil compare bumps_2d --algos cosil --seeds 4 --no-progress --set train.num_envs=4 --set train.updates_per_step=1.0 --set train.pack_buckets=2 --set train.eval_every=2500 --set train.total_env_steps=50000 --out runs/b2d_u1"],
     "bumps_2d_2026-12-17/bc": ["cosil compare bumps_2d --algos bc --seeds 4 --no-progress --set train.num_envs=4 --set train.updates_per_step=0.25 --set train.eval_every=5000 --set train.total_env_steps=50000 --out runs/compare_bumps_2d_bc"],
     "bumps_2d_2026-12-17/sac": ["cosil compare bumps_2d --algos sac --seeds 4 --no-progress --set train.num_envs=4 --set train.updates_per_step=0.25 --set train.pack_buckets=2 --set train.eval_every=2500 --set train.total_env_steps=50000 --out runs/b2d_sac"],
