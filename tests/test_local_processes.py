@@ -1,6 +1,7 @@
 """The local layout: one pinned process per core for several runs on a CPU
 (cosil_jax/tools/local_processes.py). Here the choice and the supervisor, with stand-in
-processes; tests/test_launch.py runs `cosil train` itself in this layout."""
+processes, and two real jax processes of which one reaches the program late;
+tests/test_faults.py runs `cosil train` itself in this layout."""
 import os
 import signal
 import subprocess
@@ -102,3 +103,46 @@ def test_ctrl_c_goes_to_process_0_and_the_others_are_ended(tmp_path):
     # Process 1 ignored SIGINT and was ended: nothing of the stand-in is left.
     left = subprocess.run(["pgrep", "-f", str(script)], capture_output=True, text=True).stdout
     assert left == ""
+
+
+# Two real jax processes of one program, process 1 reaching it 40 s after process 0 (as a
+# compile that runs longer on a busy core): gloo gives the first collective only 30 s.
+LATE_PROCESS = r"""
+import json, sys, time
+from cosil_jax.tools import launch, local_processes
+local_processes.pin()
+flag = lambda name: sys.argv[sys.argv.index(name) + 1]
+i = int(flag("--process-id"))
+launch.initialize_distributed(flag("--coordinator"), int(flag("--num-processes")), i)
+import jax
+seen = []
+def train(key, state, hyper, run_id):
+    x = jax.random.uniform(key)
+    jax.debug.callback(lambda v, r: seen.append((int(r), float(v))), x, run_id)
+    return x
+if i == 1:
+    time.sleep(40)
+keys = jax.random.split(jax.random.PRNGKey(0), 4)
+launch.program(train, launch.layout(4))(keys, None, None, jax.numpy.arange(4))
+if i == 0:
+    with open(sys.argv[1], "w") as f:
+        json.dump(sorted(seen), f)
+"""
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(len(os.sched_getaffinity(0)) < 2, reason="needs 2 cores")
+def test_a_process_that_reaches_the_program_40_s_late_is_waited_for(tmp_path):
+    import json
+
+    import jax
+
+    script = tmp_path / "late.py"
+    script.write_text(LATE_PROCESS)
+    out = tmp_path / "seen.json"
+    assert lp.supervise([str(out)], 2, command=[sys.executable, str(script)]) == 0
+    # Every run's callback reached process 0, with the value one process computes.
+    seen = json.loads(out.read_text())
+    assert [r for r, _ in seen] == [0, 1, 2, 3]
+    expected = [float(jax.random.uniform(k)) for k in jax.random.split(jax.random.PRNGKey(0), 4)]
+    assert [v for _, v in seen] == pytest.approx(expected)

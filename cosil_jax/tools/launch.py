@@ -14,12 +14,14 @@ When the run count is not a multiple of the device count, the run axis is padded
 copies of the last run under unused keys and run ids; the reporter ignores their
 callbacks and their results are dropped.
 """
+import itertools
 import os
 from typing import NamedTuple, Optional
 
 import jax
 import jax.numpy as jnp
 import numpy as np
+from orbax.checkpoint import multihost
 
 from cosil_jax.core.config import ConfigError
 
@@ -94,12 +96,35 @@ def program(train, lay: Layout):
             states, hyper = _pad(states, extra), _pad(hyper, extra)
             if run_ids is not None:
                 run_ids = np.concatenate([np.asarray(run_ids), -1 - np.arange(extra, dtype=np.int32)])
-        out = sharded(place(keys), place(states), place(hyper), place(run_ids))
-        if jax.process_count() > 1:
-            return None  # each process holds only its devices' runs; the reporter has written all
-        return jax.tree.map(lambda x: x[: lay.num_runs], out)
+        args = (place(keys), place(states), place(hyper), place(run_ids))
+        if jax.process_count() == 1:
+            return jax.tree.map(lambda x: x[: lay.num_runs], sharded(*args))
+        compiled = sharded.lower(*args).compile()  # cached: a second call with these shapes reuses it
+        _wait_for_every_process(f"compiled_{next(_calls)}")  # every process calls as often
+        compiled(*args)
+        return None  # each process holds only its devices' runs; the reporter has written all
 
     return run
+
+
+# How long a process that has compiled waits for the others to compile the same program:
+# minutes on a busy machine, but a process that died ends the others long before.
+COMPILE_WAIT_SECONDS = 3600
+_calls = itertools.count()
+
+
+def _wait_for_every_process(name: str) -> None:
+    """A barrier of the coordination service (not a collective). Each process compiles
+    its copy of the program in its own time, and the first collective gives its peers
+    only 30 s to arrive (gloo's key-value lookup, fixed in XLA), so a process whose
+    compile ran 30 s longer (a busy machine) used to end the run with "Gloo context
+    initialization failed". Waiting here first puts every process at that collective
+    within moments of the others."""
+    try:
+        multihost.get_barrier_sync_fn()(key=f"cosil_{name}", timeout_ms=COMPILE_WAIT_SECONDS * 1000)
+    except jax.errors.JaxRuntimeError as error:
+        raise RuntimeError(f"process {jax.process_index()} waited {COMPILE_WAIT_SECONDS} s for the other "
+                           f"processes to compile the program: {error}") from error
 
 
 def _global(host: np.ndarray, sharding) -> jax.Array:
