@@ -116,9 +116,9 @@ _calls = itertools.count()
 def _wait_for_every_process(name: str) -> None:
     """A barrier of the coordination service (not a collective). Each process compiles
     its copy of the program in its own time, and the first collective gives its peers
-    only 30 s to arrive (gloo's key-value lookup, fixed in XLA), so a process whose
-    compile ran 30 s longer (a busy machine) used to end the run with "Gloo context
-    initialization failed". Waiting here first puts every process at that collective
+    only 30 s to arrive (gloo's key-value lookup, fixed in XLA): without this wait a
+    process whose compile runs 30 s longer (a busy machine) ends the run with "Gloo
+    context initialization failed". Waiting here puts every process at that collective
     within moments of the others."""
     try:
         multihost.get_barrier_sync_fn()(key=f"cosil_{name}", timeout_ms=COMPILE_WAIT_SECONDS * 1000)
