@@ -204,3 +204,36 @@ def test_compare_without_algos_runs_the_paper_list_at_the_machine_budget(tmp_pat
     with pytest.raises(SystemExit):
         cli.main(["compare", "bumps_1d", "--budget", "paper", "--out", str(tmp_path)])
     assert "invalid choice: 'paper'" in capsys.readouterr().err
+
+
+def test_every_process_reads_a_runs_state_before_process_0_writes_in_it(tmp_path, monkeypatch, capsys):
+    # In the one-process-per-core layout every process reads each run directory's state,
+    # and process 0 starts writing a new run at once: a process that reads later must
+    # still find it new, not half written ("not a run directory", as a Bumps-1D
+    # comparison ended when its six finished runs were reused at different speeds).
+    from cosil_jax.cli import comparisons, run_dirs
+    from cosil_jax.tools import launch
+
+    seen_by_the_other_process = []
+    real_status = run_dirs.run_status
+    cfg_of = {}
+
+    def status(run_dir, cfg, num_seeds):
+        cfg_of[run_dir.name] = (cfg, num_seeds)
+        return real_status(run_dir, cfg, num_seeds)
+
+    def barrier(name):  # where the other process, slower, reads the state itself
+        run_dir = tmp_path / name.removeprefix("status_of_")
+        seen_by_the_other_process.append(real_status(run_dir, *cfg_of[run_dir.name]))
+
+    def process_0_starts(run_dir, status, cfg, *args, **kwargs):
+        run_dirs.write_run_record(run_dirs.new_run_dir(run_dir), cfg, [0], "x")  # as start_run begins
+        return 1  # and stops the comparison there
+
+    monkeypatch.setattr(run_dirs, "run_status", status)
+    monkeypatch.setattr(launch, "wait_for_every_process", barrier)
+    monkeypatch.setattr(comparisons, "continue_or_start", process_0_starts)
+    assert cli.main(["compare", "bumps_1d", "--algos", "bc", "--seeds", "1", "--no-progress",
+                     "--out", str(tmp_path)]) == 1
+    assert seen_by_the_other_process == ["new"]
+    assert (tmp_path / "bc" / "run.json").is_file()

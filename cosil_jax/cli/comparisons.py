@@ -47,6 +47,9 @@ def compare(args) -> int:
     for algo, cfg in configs.items():
         run_dir = out / algo
         status = run_dirs.run_status(run_dir, cfg, args.seeds)
+        # Process 0 starts writing a new run at once, and the processes reach this point
+        # seconds apart (reusing finished runs takes each its own time).
+        launch.wait_for_every_process(f"status_of_{algo}")
         if status == "finished":
             print(f"{algo}: reusing the finished run in {run_dir}")
             continue

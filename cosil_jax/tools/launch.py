@@ -100,31 +100,37 @@ def program(train, lay: Layout):
         if jax.process_count() == 1:
             return jax.tree.map(lambda x: x[: lay.num_runs], sharded(*args))
         compiled = sharded.lower(*args).compile()  # cached: a second call with these shapes reuses it
-        _wait_for_every_process(f"compiled_{next(_calls)}")  # every process calls as often
+        wait_for_every_process("compiled")
         compiled(*args)
         return None  # each process holds only its devices' runs; the reporter has written all
 
     return run
 
 
-# How long a process that has compiled waits for the others to compile the same program:
-# minutes on a busy machine, but a process that died ends the others long before.
+# How long a process waits for the others at a barrier (they may be compiling the same
+# program): minutes on a busy machine, but a process that died ends the others long before.
 COMPILE_WAIT_SECONDS = 3600
 _calls = itertools.count()
 
 
-def _wait_for_every_process(name: str) -> None:
-    """A barrier of the coordination service (not a collective). Each process compiles
-    its copy of the program in its own time, and the first collective gives its peers
-    only 30 s to arrive (gloo's key-value lookup, fixed in XLA): without this wait a
-    process whose compile runs 30 s longer (a busy machine) ends the run with "Gloo
-    context initialization failed". Waiting here puts every process at that collective
-    within moments of the others."""
+def wait_for_every_process(name: str) -> None:
+    """A barrier of the coordination service (not a collective); nothing in one process.
+    Every process calls it as often, in the same order (its key counts the calls).
+
+    Before a program's first collective: each process compiles its copy of the program
+    in its own time, and that collective gives its peers only 30 s to arrive (gloo's
+    key-value lookup, fixed in XLA), so without this wait a process whose compile runs
+    30 s longer (a busy machine) ends the run with "Gloo context initialization failed".
+    Waiting here puts every process at that collective within moments of the others.
+    Before process 0 writes in a run directory whose state every process reads first
+    (cosil compare): otherwise a process that gets there later finds it half written."""
+    if jax.process_count() == 1:
+        return
     try:
-        multihost.get_barrier_sync_fn()(key=f"cosil_{name}", timeout_ms=COMPILE_WAIT_SECONDS * 1000)
+        multihost.get_barrier_sync_fn()(key=f"cosil_{name}_{next(_calls)}", timeout_ms=COMPILE_WAIT_SECONDS * 1000)
     except jax.errors.JaxRuntimeError as error:
         raise RuntimeError(f"process {jax.process_index()} waited {COMPILE_WAIT_SECONDS} s for the other "
-                           f"processes to compile the program: {error}") from error
+                           f"processes ({name}): {error}") from error
 
 
 def _global(host: np.ndarray, sharding) -> jax.Array:
