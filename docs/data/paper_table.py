@@ -40,6 +40,7 @@ CONTINUOUS_ONLY, DISCRETE_ONLY = {"td3", "vrm"}, {"adv_on"}  # the others' confi
 ON_POLICY = {"ppo", "adv_on", "dpfrl"}  # their cells say "on-policy", not an update rate
 
 LLP_BASELINES = ("bc", "advisor", "bc_sac", "bc2sac", "sac")  # of the 2-seed 40.8k comparison on LunarLander-P
+LLV_BASELINES = ("bc",)  # finished so far of the 2-seed 20.8k comparison on LunarLander-V
 B1D_REF = ("cosil", "bc", "dagger", "sac", "bc2sac", "bc_sac", "advisor")  # Bumps-1D's comparison at 1 update per env step
 
 # (domain, algorithm) -> record folder under docs/data/. Where several current records
@@ -68,6 +69,7 @@ MANIFEST = {
     ("Car-Flag", "vrm"): "vrm_car_flag_2026-12-22/vrm",
     ("LunarLander-P", "vrm"): "vrm_lunarlander_p_2026-12-22/vrm",
     **{("LunarLander-P", a): f"lunarlander_p_2026-12-23/{a}" for a in LLP_BASELINES},
+    **{("LunarLander-V", a): f"lunarlander_v_2026-12-24/{a}" for a in LLV_BASELINES},
 }
 # Words added to a cell's note, where its record differs from the row's task.
 NOTE = {("Minigrid-Memory", "ppo"): "S13", ("Minigrid-Memory", "dpfrl"): "S13"}
@@ -119,6 +121,8 @@ COMMANDS = {
     "vrm_car_flag_2026-12-22/vrm": ["cosil compare car_flag --algos vrm --seeds 4 --set train.eval_every=1000 --out runs/vrm_car_flag"],
     **{f"lunarlander_p_2026-12-23/{a}": ["cosil compare lunarlander_p --algos bc,advisor,bc_sac,bc2sac,sac --seeds 2 --no-progress --set train.eval_every=2000 --out runs/llp_40k"]
        for a in LLP_BASELINES},
+    **{f"lunarlander_v_2026-12-24/{a}": ["cosil compare lunarlander_v --algos bc,bc_sac,advisor,bc2sac,sac --seeds 2 --no-progress --set train.total_env_steps=20000 --set train.eval_every=2000 --out runs/llv_20k"]
+       for a in LLV_BASELINES},
     "lunarlander_v_80k_sac": ["cosil compare lunarlander_v --algos sac --seeds 4 --no-progress --set train.total_env_steps=80000 --set train.eval_every=2000 --out runs/lunarlander_80k/lunarlander_v"],
 }
 
