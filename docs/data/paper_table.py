@@ -40,7 +40,7 @@ CONTINUOUS_ONLY, DISCRETE_ONLY = {"td3", "vrm"}, {"adv_on"}  # the others' confi
 ON_POLICY = {"ppo", "adv_on", "dpfrl"}  # their cells say "on-policy", not an update rate
 
 LLP_BASELINES = ("bc", "advisor", "bc_sac", "bc2sac", "sac")  # of the 2-seed 40.8k comparison on LunarLander-P
-LLV_BASELINES = ("bc", "bc_sac", "advisor")  # finished so far of the 2-seed 20.8k comparison on LunarLander-V
+LLV_BASELINES = ("bc", "bc_sac", "advisor", "bc2sac")  # finished so far of the 2-seed 20.8k comparison on LunarLander-V
 B1D_REF = ("cosil", "bc", "dagger", "sac", "bc2sac", "bc_sac", "advisor")  # Bumps-1D's comparison at 1 update per env step
 
 # (domain, algorithm) -> record folder under docs/data/. Where several current records
