@@ -206,7 +206,7 @@ def test_compare_without_algos_runs_the_paper_list_at_the_machine_budget(tmp_pat
     assert "invalid choice: 'paper'" in capsys.readouterr().err
 
 
-def test_every_process_reads_a_runs_state_before_process_0_writes_in_it(tmp_path, monkeypatch, capsys):
+def test_every_process_reads_a_runs_state_before_process_0_writes_in_it(tmp_path, monkeypatch):
     # In the one-process-per-core layout every process reads each run directory's state,
     # and process 0 starts writing a new run at once: a process that reads later must
     # still find it new, not half written ("not a run directory", as a Bumps-1D

@@ -109,7 +109,7 @@ def program(train, lay: Layout):
 
 # How long a process waits for the others at a barrier (they may be compiling the same
 # program): minutes on a busy machine, but a process that died ends the others long before.
-COMPILE_WAIT_SECONDS = 3600
+BARRIER_WAIT_SECONDS = 3600
 _calls = itertools.count()
 
 
@@ -127,9 +127,9 @@ def wait_for_every_process(name: str) -> None:
     if jax.process_count() == 1:
         return
     try:
-        multihost.get_barrier_sync_fn()(key=f"cosil_{name}_{next(_calls)}", timeout_ms=COMPILE_WAIT_SECONDS * 1000)
+        multihost.get_barrier_sync_fn()(key=f"cosil_{name}_{next(_calls)}", timeout_ms=BARRIER_WAIT_SECONDS * 1000)
     except jax.errors.JaxRuntimeError as error:
-        raise RuntimeError(f"process {jax.process_index()} waited {COMPILE_WAIT_SECONDS} s for the other "
+        raise RuntimeError(f"process {jax.process_index()} waited {BARRIER_WAIT_SECONDS} s for the other "
                            f"processes ({name}): {error}") from error
 
 
