@@ -40,7 +40,7 @@ CONTINUOUS_ONLY, DISCRETE_ONLY = {"td3", "vrm"}, {"adv_on"}  # the others' confi
 ON_POLICY = {"ppo", "adv_on", "dpfrl"}  # their cells say "on-policy", not an update rate
 
 LLP_BASELINES = ("bc", "advisor", "bc_sac", "bc2sac", "sac")  # of the 2-seed 40.8k comparison on LunarLander-P
-LLV_BASELINES = ("bc", "bc_sac", "advisor", "bc2sac")  # finished so far of the 2-seed 20.8k comparison on LunarLander-V
+LLV_BASELINES = ("bc", "bc_sac", "advisor", "bc2sac", "sac")  # of the 2-seed 20.8k comparison on LunarLander-V
 B1D_REF = ("cosil", "bc", "dagger", "sac", "bc2sac", "bc_sac", "advisor")  # Bumps-1D's comparison at 1 update per env step
 
 # (domain, algorithm) -> record folder under docs/data/. Where several current records
@@ -60,7 +60,6 @@ MANIFEST = {
        for a in ("bc", "dagger", "sac", "bc2sac", "bc_sac", "advisor")},
     ("LunarLander-P", "cosil"): "lunarlander_p_dbar-1_2026-12-16",
     ("LunarLander-V", "cosil"): "lunarlander_v_dbar-1_2026-12-21/llv_dbar-1",
-    ("LunarLander-V", "sac"): "lunarlander_v_80k_sac",       # per-seed files as metrics_seed_<s>.csv
     # PPO and DPFRL at PPO's budget; VRM with its own update rate (1 SAC update per env step)
     **{("Car-Flag", a): f"dpfrl_car_flag_2026-12-22/{a}" for a in ("ppo", "dpfrl")},
     **{("Bumps-1D", a): f"dpfrl_bumps_1d_2026-12-22/{a}" for a in ("ppo", "dpfrl")},
@@ -70,6 +69,21 @@ MANIFEST = {
     ("LunarLander-P", "vrm"): "vrm_lunarlander_p_2026-12-22/vrm",
     **{("LunarLander-P", a): f"lunarlander_p_2026-12-23/{a}" for a in LLP_BASELINES},
     **{("LunarLander-V", a): f"lunarlander_v_2026-12-24/{a}" for a in LLV_BASELINES},
+}
+# Why a cell has no run (a cell without a run and without a reason here is an error).
+HOURS_B2D = "out of budget (7.5 h each at 1/step)"
+HOURS_MEM = "out of budget (1.5 h each, 4 s)"
+HOURS_LLP = "out of budget (1 h each, 2 s)"
+WHY = {
+    **{("Bumps-2D", a): HOURS_B2D for a in ("dagger", "bc2sac", "bc_sac", "advisor")},
+    **{("Minigrid-Memory", a): HOURS_MEM for a in ("dagger", "bc2sac", "bc_sac", "advisor")},
+    **{("LunarLander-P", a): HOURS_LLP for a in ("dagger", "td3")},
+    ("LunarLander-V", "vrm"): "out of budget (1 h at 10k, 4 s)",
+    # on-policy, minutes each at their own budgets; not run yet
+    **{(d, a): "not run yet" for d in ("Bumps-2D", "Minigrid-Crossing") for a in ("ppo", "adv_on", "dpfrl")},
+    ("Minigrid-Memory", "adv_on"): "not run yet",
+    **{(d, a): "not run yet" for d in ("LunarLander-P", "LunarLander-V") for a in ("ppo", "dpfrl")},
+    **{("LunarLander-V", a): "not run yet" for a in ("dagger", "td3")},
 }
 # Words added to a cell's note, where its record differs from the row's task.
 NOTE = {("Minigrid-Memory", "ppo"): "S13", ("Minigrid-Memory", "dpfrl"): "S13"}
@@ -123,7 +137,6 @@ COMMANDS = {
        for a in LLP_BASELINES},
     **{f"lunarlander_v_2026-12-24/{a}": ["cosil compare lunarlander_v --algos bc,bc_sac,advisor,bc2sac,sac --seeds 2 --no-progress --set train.total_env_steps=20000 --set train.eval_every=2000 --out runs/llv_20k"]
        for a in LLV_BASELINES},
-    "lunarlander_v_80k_sac": ["cosil compare lunarlander_v --algos sac --seeds 4 --no-progress --set train.total_env_steps=80000 --set train.eval_every=2000 --out runs/lunarlander_80k/lunarlander_v"],
 }
 
 
@@ -150,8 +163,7 @@ def cell(folder, metric, note="", on_policy=False):
     run = json.load(open(os.path.join(folder, "run.json")))
     finals, steps = [], set()
     for s in run["seeds"]:
-        path = next(p for p in (f"{folder}/seed_{s}/metrics.csv", f"{folder}/metrics_seed_{s}.csv") if os.path.exists(p))
-        last = list(csv.DictReader(open(path)))[-1]
+        last = list(csv.DictReader(open(f"{folder}/seed_{s}/metrics.csv")))[-1]
         finals.append(float(last[metric]))
         steps.add(float(last["env_steps"]))
     ups, digits = train_setting(folder, "updates_per_step"), 1 if metric == "eval/return" else 2
@@ -192,13 +204,16 @@ def table(folders: dict, link_base: str, with_commands: bool = True) -> str:
                 row.append("n/a (continuous actions)")
             elif d == "Block-Picking":
                 row.append("needs a GPU")
+            elif (d, a) in WHY:
+                row.append(WHY[(d, a)])
             else:
-                row.append("no run yet")
+                raise SystemExit(f"error: {d} {a} has neither a record in MANIFEST nor a reason in WHY")
         lines.append("| " + " | ".join(row + [EXPERT[d]]) + " |")
         cmds.append(f"- **{d}**: " + ("; ".join(f"{', '.join(v)}: {k}" for k, v in by_cmd.items()) or "no records"))
     return ("Final evaluation, mean ± std over seeds (success rate; mean return on LunarLander), "
             "then (env steps, updates per env step or on-policy, seeds), each linked to its records; PPO, ADV-On and DPFRL "
-            "ran at their own (on-policy) budgets; made by "
+            "ran at their own (on-policy) budgets. A cell without a record says why: not applicable, needs a GPU, "
+            "out of budget (with the wall time it would take on this 2-core CPU) or not run yet. Made by "
             "`python3 docs/data/paper_table.py` from them.\n\n" + "\n".join(lines) +
             ("\n\nThe commands that made the records:\n\n" + "\n".join(cmds) if with_commands else "") + "\n")
 
