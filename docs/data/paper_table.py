@@ -41,6 +41,7 @@ ON_POLICY = {"ppo", "adv_on", "dpfrl"}  # their cells say "on-policy", not an up
 
 LLP_BASELINES = ("bc", "advisor", "bc_sac", "bc2sac", "sac")  # of the 2-seed 40.8k comparison on LunarLander-P
 LLV_BASELINES = ("bc", "bc_sac", "advisor", "bc2sac", "sac")  # of the 2-seed 20.8k comparison on LunarLander-V
+LLV_REST = ("dagger", "td3")                                    # the same comparison's second command
 B1D_REF = ("cosil", "bc", "dagger", "sac", "bc2sac", "bc_sac", "advisor")  # Bumps-1D's comparison at 1 update per env step
 
 # (domain, algorithm) -> record folder under docs/data/. Where several current records
@@ -68,7 +69,7 @@ MANIFEST = {
     ("Car-Flag", "vrm"): "vrm_car_flag_2026-12-22/vrm",
     ("LunarLander-P", "vrm"): "vrm_lunarlander_p_2026-12-22/vrm",
     **{("LunarLander-P", a): f"lunarlander_p_2026-12-23/{a}" for a in LLP_BASELINES},
-    **{("LunarLander-V", a): f"lunarlander_v_2026-12-24/{a}" for a in LLV_BASELINES},
+    **{("LunarLander-V", a): f"lunarlander_v_2026-12-24/{a}" for a in LLV_BASELINES + LLV_REST},
 }
 # Why a cell has no run (a cell without a run and without a reason here is an error).
 HOURS_B2D = "out of budget (7.5 h each at 1/step)"
@@ -83,7 +84,6 @@ WHY = {
     **{(d, a): "not run yet" for d in ("Bumps-2D", "Minigrid-Crossing") for a in ("ppo", "adv_on", "dpfrl")},
     ("Minigrid-Memory", "adv_on"): "not run yet",
     **{(d, a): "not run yet" for d in ("LunarLander-P", "LunarLander-V") for a in ("ppo", "dpfrl")},
-    **{("LunarLander-V", a): "not run yet" for a in ("dagger", "td3")},
 }
 # Words added to a cell's note, where its record differs from the row's task.
 NOTE = {("Minigrid-Memory", "ppo"): "S13", ("Minigrid-Memory", "dpfrl"): "S13"}
@@ -137,6 +137,8 @@ COMMANDS = {
        for a in LLP_BASELINES},
     **{f"lunarlander_v_2026-12-24/{a}": ["cosil compare lunarlander_v --algos bc,bc_sac,advisor,bc2sac,sac --seeds 2 --no-progress --set train.total_env_steps=20000 --set train.eval_every=2000 --out runs/llv_20k"]
        for a in LLV_BASELINES},
+    **{f"lunarlander_v_2026-12-24/{a}": ["cosil compare lunarlander_v --algos dagger,td3 --seeds 2 --no-progress --set train.total_env_steps=20000 --set train.eval_every=2000 --out runs/llv_20k"]
+       for a in LLV_REST},
 }
 
 
