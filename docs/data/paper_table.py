@@ -55,7 +55,7 @@ MANIFEST = {
     ("Bumps-2D", "cosil"): "bumps_2d_2026-12-17/u1/cosil",
     ("Bumps-2D", "bc"): "bumps_2d_2026-12-17/bc",
     ("Bumps-2D", "sac"): "bumps_2d_2026-12-17/sac",
-    **{("Bumps-2D", a): f"bumps_2d_2026-12-24/{a}" for a in ("ppo", "dpfrl")},
+    **{("Bumps-2D", a): f"bumps_2d_2026-12-24/{a}" for a in ("ppo", "dpfrl", "adv_on")},
     **{("Minigrid-Memory", a): f"minigrid_memory_s7_2026-12-17/im2col/{a}" for a in ("cosil", "bc", "sac")},
     ("Minigrid-Crossing", "cosil"): "minigrid_crossing_2026-12-18/cross1_cosil",
     **{("Minigrid-Crossing", a): f"minigrid_crossing_2026-12-22/{a}"
@@ -82,7 +82,6 @@ WHY = {
     **{("LunarLander-P", a): HOURS_LLP for a in ("dagger", "td3")},
     ("LunarLander-V", "vrm"): "out of budget (1 h at 10k, 4 s)",
     # on-policy, minutes each at their own budgets; not run yet
-    ("Bumps-2D", "adv_on"): "not run yet",
     **{("Minigrid-Crossing", a): "not run yet" for a in ("ppo", "adv_on", "dpfrl")},
     ("Minigrid-Memory", "adv_on"): "not run yet",
     **{(d, a): "not run yet" for d in ("LunarLander-P", "LunarLander-V") for a in ("ppo", "dpfrl")},
@@ -121,7 +120,7 @@ COMMANDS = {
     "bumps_2d_2026-12-17/u1/cosil": ["cosil compare bumps_2d --algos cosil --seeds 4 --no-progress --set train.num_envs=4 --set train.updates_per_step=1.0 --set train.pack_buckets=2 --set train.eval_every=2500 --set train.total_env_steps=50000 --out runs/b2d_u1"],
     "bumps_2d_2026-12-17/bc": ["cosil compare bumps_2d --algos bc --seeds 4 --no-progress --set train.num_envs=4 --set train.updates_per_step=0.25 --set train.eval_every=5000 --set train.total_env_steps=50000 --out runs/compare_bumps_2d_bc"],
     **{f"bumps_2d_2026-12-24/{a}": ["cosil compare bumps_2d --algos ppo,dpfrl,adv_on --seeds 4 --no-progress --out runs/onpolicy_bumps_2d"]
-       for a in ("ppo", "dpfrl")},
+       for a in ("ppo", "dpfrl", "adv_on")},
     "bumps_2d_2026-12-17/sac": ["cosil compare bumps_2d --algos sac --seeds 4 --no-progress --set train.num_envs=4 --set train.updates_per_step=0.25 --set train.pack_buckets=2 --set train.eval_every=2500 --set train.total_env_steps=50000 --out runs/b2d_sac"],
     **{f"minigrid_memory_s7_2026-12-17/im2col/{a}": [C["mem"].format(a=a)] for a in ("cosil", "bc", "sac")},
     "minigrid_crossing_2026-12-18/cross1_cosil": ["cosil train configs/minigrid_crossing/cosil.yaml --seeds 2 --no-progress --set train.num_envs=4 --set train.updates_per_step=0.25 --set train.pack_buckets=2 --set train.eval_every=2500 --set train.total_env_steps=10000 --out runs/cross1_cosil"],
