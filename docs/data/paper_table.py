@@ -58,6 +58,7 @@ MANIFEST = {
     **{("Bumps-2D", a): f"bumps_2d_2026-12-24/{a}" for a in ("ppo", "dpfrl", "adv_on")},
     **{("Minigrid-Memory", a): f"minigrid_memory_s7_2026-12-17/im2col/{a}" for a in ("cosil", "bc", "sac")},
     ("Minigrid-Crossing", "cosil"): "minigrid_crossing_2026-12-18/cross1_cosil",
+    **{("Minigrid-Crossing", a): f"minigrid_crossing_2026-12-24/{a}" for a in ("ppo", "dpfrl", "adv_on")},
     **{("Minigrid-Crossing", a): f"minigrid_crossing_2026-12-22/{a}"
        for a in ("bc", "dagger", "sac", "bc2sac", "bc_sac", "advisor")},
     ("LunarLander-P", "cosil"): "lunarlander_p_dbar-1_2026-12-16",
@@ -82,7 +83,6 @@ WHY = {
     **{("LunarLander-P", a): HOURS_LLP for a in ("dagger", "td3")},
     ("LunarLander-V", "vrm"): "out of budget (1 h at 10k, 4 s)",
     # on-policy, minutes each at their own budgets; not run yet
-    **{("Minigrid-Crossing", a): "not run yet" for a in ("ppo", "adv_on", "dpfrl")},
     ("Minigrid-Memory", "adv_on"): "not run yet",
     **{(d, a): "not run yet" for d in ("LunarLander-P", "LunarLander-V") for a in ("ppo", "dpfrl")},
 }
@@ -123,6 +123,8 @@ COMMANDS = {
        for a in ("ppo", "dpfrl", "adv_on")},
     "bumps_2d_2026-12-17/sac": ["cosil compare bumps_2d --algos sac --seeds 4 --no-progress --set train.num_envs=4 --set train.updates_per_step=0.25 --set train.pack_buckets=2 --set train.eval_every=2500 --set train.total_env_steps=50000 --out runs/b2d_sac"],
     **{f"minigrid_memory_s7_2026-12-17/im2col/{a}": [C["mem"].format(a=a)] for a in ("cosil", "bc", "sac")},
+    **{f"minigrid_crossing_2026-12-24/{a}": ["cosil compare minigrid_crossing --algos ppo,dpfrl,adv_on --seeds 4 --no-progress --out runs/onpolicy_minigrid_crossing"]
+       for a in ("ppo", "dpfrl", "adv_on")},
     "minigrid_crossing_2026-12-18/cross1_cosil": ["cosil train configs/minigrid_crossing/cosil.yaml --seeds 2 --no-progress --set train.num_envs=4 --set train.updates_per_step=0.25 --set train.pack_buckets=2 --set train.eval_every=2500 --set train.total_env_steps=10000 --out runs/cross1_cosil"],
     **{f"minigrid_crossing_2026-12-22/{a}": ["cosil compare minigrid_crossing --algos bc,dagger,sac,bc2sac,bc_sac,advisor --seeds 2 --no-progress --set train.num_envs=4 --set train.updates_per_step=0.25 --set train.pack_buckets=2 --set train.eval_every=2500 --set train.total_env_steps=10000 --out runs/cross_baselines"]
        for a in ("bc", "dagger", "sac", "bc2sac", "bc_sac", "advisor")},
