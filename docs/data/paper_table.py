@@ -67,6 +67,7 @@ MANIFEST = {
     **{("Car-Flag", a): f"dpfrl_car_flag_2026-12-22/{a}" for a in ("ppo", "dpfrl")},
     **{("Bumps-1D", a): f"dpfrl_bumps_1d_2026-12-22/{a}" for a in ("ppo", "dpfrl")},
     **{("Minigrid-Memory", a): f"dpfrl_minigrid_memory_2026-12-22/{a}" for a in ("ppo", "dpfrl")},
+    ("Minigrid-Memory", "adv_on"): "minigrid_memory_2026-12-24/adv_on",
     ("Bumps-1D", "adv_on"): "bumps_1d_2026-12-16/on_policy/adv_on",  # the appendix's table 2 settings
     ("Car-Flag", "vrm"): "vrm_car_flag_2026-12-22/vrm",
     ("LunarLander-P", "vrm"): "vrm_lunarlander_p_2026-12-22/vrm",
@@ -83,11 +84,10 @@ WHY = {
     **{("LunarLander-P", a): HOURS_LLP for a in ("dagger", "td3")},
     ("LunarLander-V", "vrm"): "out of budget (1 h at 10k, 4 s)",
     # on-policy, minutes each at their own budgets; not run yet
-    ("Minigrid-Memory", "adv_on"): "not run yet",
     **{(d, a): "not run yet" for d in ("LunarLander-P", "LunarLander-V") for a in ("ppo", "dpfrl")},
 }
 # Words added to a cell's note, where its record differs from the row's task.
-NOTE = {("Minigrid-Memory", "ppo"): "S13", ("Minigrid-Memory", "dpfrl"): "S13"}
+NOTE = {("Minigrid-Memory", a): "S13" for a in ("ppo", "dpfrl", "adv_on")}
 
 # The state expert's own score on each task (same metric as the row), and where it comes from.
 EXPERT = {
@@ -134,6 +134,7 @@ COMMANDS = {
        for d in ("car_flag", "bumps_1d") for a in ("ppo", "dpfrl")},
     **{f"dpfrl_minigrid_memory_2026-12-22/{a}": ["cosil compare minigrid_memory --algos ppo,dpfrl --seeds 4 --out runs/dpfrl_minigrid_memory"]
        for a in ("ppo", "dpfrl")},
+    "minigrid_memory_2026-12-24/adv_on": ["cosil compare minigrid_memory --algos adv_on --seeds 4 --no-progress --out runs/onpolicy_minigrid_memory"],
     "bumps_1d_2026-12-16/on_policy/adv_on": ["bash scripts/on_policy.sh bumps_1d 51200 3200 runs/onpolicy_bumps_1d"],
     **{f"vrm_lunarlander_p_2026-12-22/{a}": ["cosil compare lunarlander_p --algos sac,vrm --seeds 4 --set train.total_env_steps=10000 --set train.eval_every=2000 --out runs/vrm_lunarlander_p"]
        for a in ("sac", "vrm")},
