@@ -72,7 +72,7 @@ MANIFEST = {
     ("Car-Flag", "vrm"): "vrm_car_flag_2026-12-22/vrm",
     ("LunarLander-P", "vrm"): "vrm_lunarlander_p_2026-12-22/vrm",
     **{("LunarLander-P", a): f"lunarlander_p_2026-12-23/{a}" for a in LLP_BASELINES},
-    **{("LunarLander-V", a): f"lunarlander_v_2026-12-24/{a}" for a in LLV_BASELINES + LLV_REST + ("ppo",)},
+    **{("LunarLander-V", a): f"lunarlander_v_2026-12-24/{a}" for a in LLV_BASELINES + LLV_REST + ("ppo", "dpfrl")},
 }
 # Why a cell has no run (a cell without a run and without a reason here is an error).
 HOURS_B2D = "out of budget (7.5 h each at 1/step)"
@@ -85,7 +85,6 @@ WHY = {
     ("LunarLander-V", "vrm"): "out of budget (1 h at 10k, 4 s)",
     # on-policy, minutes each at their own budgets; not run yet
     **{("LunarLander-P", a): "not run yet" for a in ("ppo", "dpfrl")},
-    ("LunarLander-V", "dpfrl"): "not run yet",
 }
 # Words added to a cell's note, where its record differs from the row's task.
 NOTE = {("Minigrid-Memory", a): "S13" for a in ("ppo", "dpfrl", "adv_on")}
@@ -135,7 +134,8 @@ COMMANDS = {
        for d in ("car_flag", "bumps_1d") for a in ("ppo", "dpfrl")},
     **{f"dpfrl_minigrid_memory_2026-12-22/{a}": ["cosil compare minigrid_memory --algos ppo,dpfrl --seeds 4 --out runs/dpfrl_minigrid_memory"]
        for a in ("ppo", "dpfrl")},
-    "lunarlander_v_2026-12-24/ppo": ["cosil compare lunarlander_v --algos ppo,dpfrl --seeds 4 --no-progress --out runs/onpolicy_lunarlander_v"],
+    **{f"lunarlander_v_2026-12-24/{a}": ["cosil compare lunarlander_v --algos ppo,dpfrl --seeds 4 --no-progress --out runs/onpolicy_lunarlander_v"]
+       for a in ("ppo", "dpfrl")},
     "minigrid_memory_2026-12-24/adv_on": ["cosil compare minigrid_memory --algos adv_on --seeds 4 --no-progress --out runs/onpolicy_minigrid_memory"],
     "bumps_1d_2026-12-16/on_policy/adv_on": ["bash scripts/on_policy.sh bumps_1d 51200 3200 runs/onpolicy_bumps_1d"],
     **{f"vrm_lunarlander_p_2026-12-22/{a}": ["cosil compare lunarlander_p --algos sac,vrm --seeds 4 --set train.total_env_steps=10000 --set train.eval_every=2000 --out runs/vrm_lunarlander_p"]
