@@ -42,6 +42,7 @@ ON_POLICY = {"ppo", "adv_on", "dpfrl"}  # their cells say "on-policy", not an up
 LLP_BASELINES = ("bc", "advisor", "bc_sac", "bc2sac", "sac")  # of the 2-seed 40.8k comparison on LunarLander-P
 LLV_BASELINES = ("bc", "bc_sac", "advisor", "bc2sac", "sac")  # of the 2-seed 20.8k comparison on LunarLander-V
 LLV_REST = ("dagger", "td3")                                    # the same comparison's second command
+ON_POLICY_RUNS = ("ppo", "dpfrl", "adv_on")  # --algos of the 4-seed on-policy comparisons of 2026-12-24
 B1D_REF = ("cosil", "bc", "dagger", "sac", "bc2sac", "bc_sac", "advisor")  # Bumps-1D's comparison at 1 update per env step
 
 # (domain, algorithm) -> record folder under docs/data/. Where several current records
@@ -55,10 +56,10 @@ MANIFEST = {
     ("Bumps-2D", "cosil"): "bumps_2d_2026-12-17/u1/cosil",
     ("Bumps-2D", "bc"): "bumps_2d_2026-12-17/bc",
     ("Bumps-2D", "sac"): "bumps_2d_2026-12-17/sac",
-    **{("Bumps-2D", a): f"bumps_2d_2026-12-24/{a}" for a in ("ppo", "dpfrl", "adv_on")},
+    **{("Bumps-2D", a): f"bumps_2d_2026-12-24/{a}" for a in ON_POLICY_RUNS},
     **{("Minigrid-Memory", a): f"minigrid_memory_s7_2026-12-17/im2col/{a}" for a in ("cosil", "bc", "sac")},
     ("Minigrid-Crossing", "cosil"): "minigrid_crossing_2026-12-18/cross1_cosil",
-    **{("Minigrid-Crossing", a): f"minigrid_crossing_2026-12-24/{a}" for a in ("ppo", "dpfrl", "adv_on")},
+    **{("Minigrid-Crossing", a): f"minigrid_crossing_2026-12-24/{a}" for a in ON_POLICY_RUNS},
     **{("Minigrid-Crossing", a): f"minigrid_crossing_2026-12-22/{a}"
        for a in ("bc", "dagger", "sac", "bc2sac", "bc_sac", "advisor")},
     ("LunarLander-P", "cosil"): "lunarlander_p_dbar-1_2026-12-16",
@@ -120,11 +121,11 @@ COMMANDS = {
     "bumps_2d_2026-12-17/u1/cosil": ["cosil compare bumps_2d --algos cosil --seeds 4 --no-progress --set train.num_envs=4 --set train.updates_per_step=1.0 --set train.pack_buckets=2 --set train.eval_every=2500 --set train.total_env_steps=50000 --out runs/b2d_u1"],
     "bumps_2d_2026-12-17/bc": ["cosil compare bumps_2d --algos bc --seeds 4 --no-progress --set train.num_envs=4 --set train.updates_per_step=0.25 --set train.eval_every=5000 --set train.total_env_steps=50000 --out runs/compare_bumps_2d_bc"],
     **{f"bumps_2d_2026-12-24/{a}": ["cosil compare bumps_2d --algos ppo,dpfrl,adv_on --seeds 4 --no-progress --out runs/onpolicy_bumps_2d"]
-       for a in ("ppo", "dpfrl", "adv_on")},
+       for a in ON_POLICY_RUNS},
     "bumps_2d_2026-12-17/sac": ["cosil compare bumps_2d --algos sac --seeds 4 --no-progress --set train.num_envs=4 --set train.updates_per_step=0.25 --set train.pack_buckets=2 --set train.eval_every=2500 --set train.total_env_steps=50000 --out runs/b2d_sac"],
     **{f"minigrid_memory_s7_2026-12-17/im2col/{a}": [C["mem"].format(a=a)] for a in ("cosil", "bc", "sac")},
     **{f"minigrid_crossing_2026-12-24/{a}": ["cosil compare minigrid_crossing --algos ppo,dpfrl,adv_on --seeds 4 --no-progress --out runs/onpolicy_minigrid_crossing"]
-       for a in ("ppo", "dpfrl", "adv_on")},
+       for a in ON_POLICY_RUNS},
     "minigrid_crossing_2026-12-18/cross1_cosil": ["cosil train configs/minigrid_crossing/cosil.yaml --seeds 2 --no-progress --set train.num_envs=4 --set train.updates_per_step=0.25 --set train.pack_buckets=2 --set train.eval_every=2500 --set train.total_env_steps=10000 --out runs/cross1_cosil"],
     **{f"minigrid_crossing_2026-12-22/{a}": ["cosil compare minigrid_crossing --algos bc,dagger,sac,bc2sac,bc_sac,advisor --seeds 2 --no-progress --set train.num_envs=4 --set train.updates_per_step=0.25 --set train.pack_buckets=2 --set train.eval_every=2500 --set train.total_env_steps=10000 --out runs/cross_baselines"]
        for a in ("bc", "dagger", "sac", "bc2sac", "bc_sac", "advisor")},
