@@ -74,6 +74,7 @@ MANIFEST = {
     ("LunarLander-P", "vrm"): "vrm_lunarlander_p_2026-12-22/vrm",
     **{("LunarLander-P", a): f"lunarlander_p_2026-12-23/{a}" for a in LLP_BASELINES},
     **{("LunarLander-V", a): f"lunarlander_v_2026-12-24/{a}" for a in LLV_BASELINES + LLV_REST + ("ppo", "dpfrl")},
+    **{("LunarLander-P", a): f"lunarlander_p_2026-12-25/{a}" for a in ("ppo", "dpfrl")},
 }
 # Why a cell has no run (a cell without a run and without a reason here is an error).
 HOURS_B2D = "out of budget (7.5 h each at 1/step)"
@@ -84,8 +85,6 @@ WHY = {
     **{("Minigrid-Memory", a): HOURS_MEM for a in ("dagger", "bc2sac", "bc_sac", "advisor")},
     **{("LunarLander-P", a): HOURS_LLP for a in ("dagger", "td3")},
     ("LunarLander-V", "vrm"): "out of budget (1 h at 10k, 4 s)",
-    # on-policy, minutes each at their own budgets; not run yet
-    **{("LunarLander-P", a): "not run yet" for a in ("ppo", "dpfrl")},
 }
 # Words added to a cell's note, where its record differs from the row's task.
 NOTE = {("Minigrid-Memory", a): "S13" for a in ("ppo", "dpfrl", "adv_on")}
@@ -135,8 +134,8 @@ COMMANDS = {
        for d in ("car_flag", "bumps_1d") for a in ("ppo", "dpfrl")},
     **{f"dpfrl_minigrid_memory_2026-12-22/{a}": ["cosil compare minigrid_memory --algos ppo,dpfrl --seeds 4 --out runs/dpfrl_minigrid_memory"]
        for a in ("ppo", "dpfrl")},
-    **{f"lunarlander_v_2026-12-24/{a}": ["cosil compare lunarlander_v --algos ppo,dpfrl --seeds 4 --no-progress --out runs/onpolicy_lunarlander_v"]
-       for a in ("ppo", "dpfrl")},
+    **{f"lunarlander_{d}_{day}/{a}": [f"cosil compare lunarlander_{d} --algos ppo,dpfrl --seeds 4 --no-progress --out runs/onpolicy_lunarlander_{d}"]
+       for d, day in (("v", "2026-12-24"), ("p", "2026-12-25")) for a in ("ppo", "dpfrl")},
     "minigrid_memory_2026-12-24/adv_on": ["cosil compare minigrid_memory --algos adv_on --seeds 4 --no-progress --out runs/onpolicy_minigrid_memory"],
     "bumps_1d_2026-12-16/on_policy/adv_on": ["bash scripts/on_policy.sh bumps_1d 51200 3200 runs/onpolicy_bumps_1d"],
     **{f"vrm_lunarlander_p_2026-12-22/{a}": ["cosil compare lunarlander_p --algos sac,vrm --seeds 4 --set train.total_env_steps=10000 --set train.eval_every=2000 --out runs/vrm_lunarlander_p"]
@@ -223,8 +222,8 @@ def table(folders: dict, link_base: str, with_commands: bool = True) -> str:
         cmds.append(f"- **{d}**: " + ("; ".join(f"{', '.join(v)}: {k}" for k, v in by_cmd.items()) or "no records"))
     return ("Final evaluation, mean ± std over seeds (success rate; mean return on LunarLander), "
             "then (env steps, updates per env step or on-policy, seeds), each linked to its records; PPO, ADV-On and DPFRL "
-            "ran at their own (on-policy) budgets. A cell without a record says why: not applicable, needs a GPU, "
-            "out of budget (with the wall time it would take on this 2-core CPU) or not run yet. Made by "
+            "ran at their own (on-policy) budgets. A cell without a record says why: not applicable, needs a GPU "
+            "or out of budget (with the wall time it would take on this 2-core CPU). Made by "
             "`python3 docs/data/paper_table.py` from them.\n\n" + "\n".join(lines) +
             ("\n\nThe commands that made the records:\n\n" + "\n".join(cmds) if with_commands else "") + "\n")
 
