@@ -150,6 +150,21 @@ def test_table_and_curves_from_hand_written_runs(tmp_path):
     assert header.count("return") == 1 and first.startswith("| a | 2 | 200 | -0.25 ± 0.25 | -0.50 0.00 |")
 
 
+def test_a_run_is_read_at_its_first_evaluation_past_an_episode_count(tmp_path):
+    # Seed 0's episodes end soon (40 by its second evaluation), seed 1's late (30 by its
+    # third): at 35 episodes seed 0 is read at 200 env steps, seed 1 at 300.
+    for seed, rows in enumerate([[(100, 10, 0.1), (200, 40, 0.5), (300, 90, 0.9)],
+                                 [(100, 5, 0.0), (200, 20, 0.2), (300, 35, 0.6)]]):
+        d = tmp_path / "a" / f"seed_{seed}"
+        d.mkdir(parents=True)
+        (d / "metrics.csv").write_text("env_steps,episodes,eval/return,eval/success\n" +
+                                       "".join(f"{t},{e},{v - 1},{v}\n" for t, e, v in rows))
+    (tmp_path / "a" / "run.json").write_text('{"seeds": [0, 1]}')
+    record = compare.read_run(tmp_path / "a")
+    assert compare.at_episodes(record, 35, "success") == [(200.0, 40, 0.5), (300.0, 35, 0.6)]
+    assert compare.at_episodes(record, 40, "return") == [(200.0, 40, -0.5), None]  # seed 1 never got there
+
+
 def test_the_paper_list_is_its_main_comparison_with_td3_on_continuous_actions():
     from cosil_jax.tools.paper import paper_algorithms
 

@@ -4,7 +4,8 @@
 # SAC-discrete on Bumps-1D with the reference settings (docs/method.md#settings): gamma 0.9, lr 3e-4,
 # alpha lr 1.0e-3, target entropy beta log|A| with beta 0.7, batch 32 episodes, GRU(128),
 # one update per env step.
-# The reference budget is 500 episodes (at most 100 steps each); this budget is about 50000 env steps.
+# The reference budget is 500 episodes of at most 100 steps each, so at most 50000 env steps; an
+# algorithm whose episodes end in a few pushes gets there sooner (docs/results/bumps_1d.md).
 env:
   name: bumps_1d
 network:

@@ -69,7 +69,8 @@ def build_parser() -> argparse.ArgumentParser:
                           "reference's update rate either way (1 update per env step; 0.2 on LunarLander and "
                           "Block-Picking), with 'machine' a budget that fits a 2-core CPU (about 10k env steps, "
                           "40k on LunarLander: 1-3 h per algorithm for 4 seeds) and 'reference' the reference's "
-                          "whole runs (50k-160k env steps). On-policy algorithms keep their configs' budget; "
+                          "iterations times the step limit (50k-160k env steps; an upper bound where episodes end "
+                          "early, as on Bumps-1D). On-policy algorithms keep their configs' budget; "
                           "--set overrides either")
     cmp.add_argument("--seeds", type=int, default=4, help="seeds per algorithm, run as one vmapped sweep each")
     _set_arg(cmp, "override a config key for every algorithm")

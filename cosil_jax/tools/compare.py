@@ -22,6 +22,7 @@ class RunRecord(NamedTuple):
     success: np.ndarray  # [S, E]
     returns: np.ndarray  # [S, E]
     wall_seconds: Optional[float]
+    episodes: Optional[np.ndarray] = None  # [S, E] collected by each evaluation, warm-up's included; where recorded
 
 
 def metric_for(env_name: str) -> str:
@@ -45,7 +46,28 @@ def read_run(run_dir: Path) -> RunRecord:
 
     summary_path = run_dir / "summary.json"
     wall = json.loads(summary_path.read_text())["wall_seconds"] if summary_path.is_file() else None
-    return RunRecord(run_dir.name, seeds, column("env_steps")[0], column("eval/success"), column("eval/return"), wall)
+    episodes = column("episodes") if all("episodes" in r[0] for r in rows) else None
+    return RunRecord(run_dir.name, seeds, column("env_steps")[0], column("eval/success"), column("eval/return"), wall,
+                     episodes)
+
+
+def at_episodes(record: RunRecord, episodes: int, metric: str) -> list:
+    """Per seed, (env steps, episodes, score) at its first evaluation with at least
+    `episodes` episodes collected, or None where it never got there.
+
+    Why: a budget counted in episodes (the reference's N iterations of one episode each)
+    is N x the step limit env steps only where episodes run to the limit; where they end
+    early (Bumps-1D's push), N episodes take each algorithm its own env steps."""
+    if record.episodes is None:
+        raise ValueError(f"{record.name}: its metrics.csv has no episodes column")
+    scores = record.success if metric == "success" else record.returns
+    points = []
+    for s in range(len(record.seeds)):
+        reached = np.flatnonzero(record.episodes[s] >= episodes)
+        points.append(None if reached.size == 0 else
+                      (float(record.env_steps[reached[0]]), int(record.episodes[s, reached[0]]),
+                       float(scores[s, reached[0]])))
+    return points
 
 
 def _final(record: RunRecord, metric: str) -> np.ndarray:

@@ -4,6 +4,9 @@
 picks one of two budgets for the off-policy learners, both at the reference's env count
 and update rate (1 env; 1 update per env step, or 0.2 on LunarLander and Block-Picking):
 - "reference": the reference's whole run, its iterations times the episode's step limit;
+  an upper bound, since the reference counts episodes: where they end early (Bumps-1D's,
+  at the first push) its N episodes come in fewer env steps, and runs are compared at
+  that episode count (scripts/at_episodes.py) rather than at their last evaluation;
 - "machine" (the default): fewer env steps, so that 4 seeds of one algorithm take about
   one to three hours on a 2-core CPU.
 On-policy learners (PPO, ADV-On) keep their configs' budget: they trade many more env
