@@ -151,7 +151,7 @@ def test_table_and_curves_from_hand_written_runs(tmp_path):
 
 
 def test_a_run_is_read_at_its_first_evaluation_past_an_episode_count(tmp_path):
-    # Seed 0's episodes end soon (40 by its second evaluation), seed 1's late (30 by its
+    # Seed 0's episodes end soon (40 by its second evaluation), seed 1's late (35 by its
     # third): at 35 episodes seed 0 is read at 200 env steps, seed 1 at 300.
     for seed, rows in enumerate([[(100, 10, 0.1), (200, 40, 0.5), (300, 90, 0.9)],
                                  [(100, 5, 0.0), (200, 20, 0.2), (300, 35, 0.6)]]):
