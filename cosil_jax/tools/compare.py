@@ -60,7 +60,7 @@ def at_episodes(record: RunRecord, episodes: int, metric: str) -> list:
     early (Bumps-1D's push), N episodes take each algorithm its own env steps."""
     if record.episodes is None:
         raise ValueError(f"{record.name}: its metrics.csv has no episodes column")
-    scores = record.success if metric == "success" else record.returns
+    scores = scores_of(record, metric)
     points = []
     for s in range(len(record.seeds)):
         reached = np.flatnonzero(record.episodes[s] >= episodes)
@@ -70,8 +70,13 @@ def at_episodes(record: RunRecord, episodes: int, metric: str) -> list:
     return points
 
 
+def scores_of(record: RunRecord, metric: str) -> np.ndarray:
+    """[S, E]: the record's success or return at every evaluation, per `metric`."""
+    return record.success if metric == "success" else record.returns
+
+
 def _final(record: RunRecord, metric: str) -> np.ndarray:
-    return (record.success if metric == "success" else record.returns)[:, -1]
+    return scores_of(record, metric)[:, -1]
 
 
 def table_rows(records: Sequence[RunRecord], metric: str, label: str = "algorithm") -> list[dict]:
@@ -81,7 +86,7 @@ def table_rows(records: Sequence[RunRecord], metric: str, label: str = "algorith
     rows = []
     for r in records:
         final = _final(r, metric)
-        every = (r.success if metric == "success" else r.returns).mean(axis=1)
+        every = scores_of(r, metric).mean(axis=1)
         rows.append({
             label: r.name,
             "seeds": len(r.seeds),
@@ -142,7 +147,7 @@ def plot_curves(records: Sequence[RunRecord], path: Path, metric: str, title: st
 
     fig, ax = plt.subplots(figsize=(6, 4), dpi=120)
     for r in records:
-        values = r.success if metric == "success" else r.returns
+        values = scores_of(r, metric)
         mean, std = values.mean(axis=0), values.std(axis=0)
         (line,) = ax.plot(r.env_steps, mean, label=r.name, linewidth=1.8)
         ax.fill_between(r.env_steps, mean - std, mean + std, color=line.get_color(), alpha=0.2, linewidth=0)
