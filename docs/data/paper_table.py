@@ -24,35 +24,45 @@ import argparse, csv, json, os, re, statistics
 
 DATA = os.path.dirname(os.path.abspath(__file__))
 DOCS, ROOT = os.path.dirname(DATA), os.path.dirname(os.path.dirname(DATA))
-DOMAINS = ["Car-Flag", "Bumps-1D", "Bumps-2D", "Minigrid-Memory", "Minigrid-Crossing",
+B1D_500 = "Bumps-1D, 500 episodes"  # the reference's budget on Bumps-1D, counted in episodes
+DOMAINS = ["Car-Flag", "Bumps-1D", B1D_500, "Bumps-2D", "Minigrid-Memory", "Minigrid-Crossing",
            "LunarLander-P", "LunarLander-V", "Block-Picking"]
 ALGOS = {"cosil": "COSIL", "bc": "BC", "dagger": "DAgger", "sac": "SAC", "bc2sac": "BC2SAC",
          "bc_sac": "BC+SAC", "advisor": "ADVISOR", "td3": "TD3",
          # the paper's other baselines: on-policy (at their own budgets) and model-based
          "ppo": "PPO", "adv_on": "ADV-On", "dpfrl": "DPFRL", "vrm": "VRM"}
-PAGES = {"Car-Flag": "car_flag.md", "Bumps-1D": "bumps_1d.md", "Bumps-2D": "bumps_2d.md",
+PAGES = {"Car-Flag": "car_flag.md", "Bumps-1D": "bumps_1d.md", B1D_500: "bumps_1d.md", "Bumps-2D": "bumps_2d.md",
          "Minigrid-Memory": "minigrid_memory.md", "Minigrid-Crossing": "minigrid_crossing.md",
          "LunarLander-P": "lunarlander.md", "LunarLander-V": "lunarlander.md",
          "Block-Picking": "block_picking.md"}                 # under docs/results/
 RETURN = {"LunarLander-P", "LunarLander-V"}                   # mean return; the rest success
-DISCRETE = {"Bumps-1D", "Bumps-2D", "Minigrid-Memory", "Minigrid-Crossing"}  # SAC = SAC-discrete
+DISCRETE = {"Bumps-1D", B1D_500, "Bumps-2D", "Minigrid-Memory", "Minigrid-Crossing"}  # SAC = SAC-discrete
 CONTINUOUS_ONLY, DISCRETE_ONLY = {"td3", "vrm"}, {"adv_on"}  # the others' configs are refused there
 ON_POLICY = {"ppo", "adv_on", "dpfrl"}  # their cells say "on-policy", not an update rate
+# Rows read at an episode count, not at their last evaluation: each seed at its first
+# evaluation with this many episodes collected (metrics.csv's `episodes`, the warm-up's
+# included). Bumps-1D's 500 iterations of one episode are 525: the 500 random warm-up steps
+# hold 11-37 episodes, 24 on average (docs/results/bumps_1d.md, "At the reference's 500 episodes").
+READ_AT = {B1D_500: 525}
 
 LLP_BASELINES = ("bc", "advisor", "bc_sac", "bc2sac", "sac")  # of the 2-seed 40.8k comparison on LunarLander-P
 LLV_BASELINES = ("bc", "bc_sac", "advisor", "bc2sac", "sac")  # of the 2-seed 20.8k comparison on LunarLander-V
 LLV_REST = ("dagger", "td3")                                    # the same comparison's second command
 ON_POLICY_RUNS = ("ppo", "dpfrl", "adv_on")  # --algos of the 4-seed on-policy comparisons of 2026-12-24
+B1D_500_RL = ("sac", "bc2sac", "bc_sac")  # rerun past their 500 episodes (1.5-3 times the 10.1k's env steps)
 B1D_REF = ("cosil", "bc", "dagger", "sac", "bc2sac", "bc_sac", "advisor")  # Bumps-1D's comparison at 1 update per env step
 
-# (domain, algorithm) -> record folder under docs/data/. Where several current records
-# exist, the one at the highest update rate / largest budget (Car-Flag: the reference's 1
-# update per env step for COSIL, BC, SAC; the 0.25 comparison for the rest).
+# (domain, algorithm) -> record folder under docs/data/, or a tuple of folders holding
+# other seeds of the same run. Where several current records exist, the one at the highest
+# update rate / largest budget (Car-Flag: the reference's 1 update per env step for COSIL,
+# BC, SAC; the 0.25 comparison for the rest).
 MANIFEST = {
     **{("Car-Flag", a): f"car_flag_2026-12-24/{a}" for a in ("cosil", "bc")},
     ("Car-Flag", "sac"): "car_flag_2026-12-16/reference/sac",
     **{("Car-Flag", a): f"car_flag_2026-12-16/compare/{a}" for a in ("dagger", "bc2sac", "bc_sac", "advisor", "td3")},
     **{("Bumps-1D", a): f"bumps_1d_2026-12-24/{a}" for a in B1D_REF},
+    **{(B1D_500, a): f"bumps_1d_2026-12-24/{a}" for a in ("cosil", "bc", "dagger", "advisor")},
+    **{(B1D_500, a): f"bumps_1d_2026-12-25/{a}" for a in B1D_500_RL},
     ("Bumps-2D", "cosil"): "bumps_2d_2026-12-17/u1/cosil",
     ("Bumps-2D", "bc"): "bumps_2d_2026-12-17/bc",
     ("Bumps-2D", "sac"): "bumps_2d_2026-12-17/sac",
@@ -85,6 +95,7 @@ WHY = {
     **{("Minigrid-Memory", a): HOURS_MEM for a in ("dagger", "bc2sac", "bc_sac", "advisor")},
     **{("LunarLander-P", a): HOURS_LLP for a in ("dagger", "td3")},
     ("LunarLander-V", "vrm"): "out of budget (1 h at 10k, 4 s)",
+    **{(B1D_500, a): "on-policy: row above" for a in ON_POLICY},
 }
 # Words added to a cell's note, where its record differs from the row's task.
 NOTE = {("Minigrid-Memory", a): "S13" for a in ("ppo", "dpfrl", "adv_on")}
@@ -95,6 +106,7 @@ EXPERT = {
                                   # measured 0.486 / 1000 and 0.491 / 4000 episodes (docs/results/car_flag.md, "The
                                   # expert"; tests/test_car_flag.py::test_expert_succeeds_in_half_the_episodes)
     "Bumps-1D": "0.825",          # exact over the reset distribution, 0.8248 (docs/results/bumps_1d.md, "The task")
+    B1D_500: "0.825",
     "Bumps-2D": "0.077",          # exact, 13/168 (docs/results/bumps_2d.md, "The task"; 0.081 over 4000 episodes)
     "Minigrid-Memory": "1.00 on S13; S7 not measured",  # BFS expert 200/200 layouts, S13 only
                                   # (tests/test_minigrid.py::test_expert_succeeds_in_every_layout); records are S7
@@ -117,6 +129,9 @@ COMMANDS = {
     **{f"car_flag_2026-12-16/compare/{a}": ["bash scripts/compare.sh car_flag 10000 runs/compare_car_flag_zone"]
        for a in ("dagger", "bc2sac", "bc_sac", "advisor", "td3")},
     **{f"bumps_1d_2026-12-24/{a}": ["cosil compare bumps_1d --seeds 4 --no-progress --out runs/b1d_ref"] for a in B1D_REF},
+    "bumps_1d_2026-12-25/sac": ["cosil compare bumps_1d --algos sac --seeds 2 --no-progress --set train.total_env_steps=30000 --set train.eval_every=1000 --out runs/b1d_500ep_rl"],
+    "bumps_1d_2026-12-25/bc_sac": ["cosil compare bumps_1d --algos bc_sac --seeds 2 --no-progress --set train.total_env_steps=15000 --set train.eval_every=1000 --out runs/b1d_500ep_rl"],
+    "bumps_1d_2026-12-25/bc2sac": ["cosil compare bumps_1d --algos bc2sac --seeds 2 --no-progress --set train.total_env_steps=20000 --set train.eval_every=1000 --out runs/b1d_500ep_rl"],
     "bumps_2d_2026-12-17/u1/cosil": ["cosil compare bumps_2d --algos cosil --seeds 4 --no-progress --set train.num_envs=4 --set train.updates_per_step=1.0 --set train.pack_buckets=2 --set train.eval_every=2500 --set train.total_env_steps=50000 --out runs/b2d_u1"],
     "bumps_2d_2026-12-17/bc": ["cosil compare bumps_2d --algos bc --seeds 4 --no-progress --set train.num_envs=4 --set train.updates_per_step=0.25 --set train.eval_every=5000 --set train.total_env_steps=50000 --out runs/compare_bumps_2d_bc"],
     **{f"bumps_2d_2026-12-24/{a}": ["cosil compare bumps_2d --algos ppo,dpfrl,adv_on --seeds 4 --no-progress --out runs/onpolicy_bumps_2d"]
@@ -169,17 +184,30 @@ def train_setting(folder, key):
             return float(line.split(":", 1)[1])
 
 
-def cell(folder, metric, note="", on_policy=False):
+def seed_rows(folder):
+    """(seed, its metrics.csv rows) of every seed of a record folder."""
     run = json.load(open(os.path.join(folder, "run.json")))
+    return [(s, list(csv.DictReader(open(f"{folder}/seed_{s}/metrics.csv")))) for s in run["seeds"]]
+
+
+def cell(folders, metric, note="", on_policy=False, at=None):
+    """A cell from one record folder, or from several holding other seeds of one run (same
+    config): each seed's last evaluation, or with `at` its first with `at` episodes."""
     finals, steps = [], set()
-    for s in run["seeds"]:
-        last = list(csv.DictReader(open(f"{folder}/seed_{s}/metrics.csv")))[-1]
-        finals.append(float(last[metric]))
-        steps.add(float(last["env_steps"]))
-    ups, digits = train_setting(folder, "updates_per_step"), 1 if metric == "eval/return" else 2
-    if min(steps) < train_setting(folder, "total_env_steps"):
-        print(f"warning: {folder} stops before its budget")
-    k = "/".join(f"{x / 1000:.1f}k" for x in sorted(steps))  # one value unless the seeds disagree
+    for folder in folders:
+        for s, rows in seed_rows(folder):
+            if at is not None:
+                reached = [r for r in rows if float(r["episodes"]) >= at]
+                if not reached:
+                    raise SystemExit(f"error: {folder} seed {s} never reaches {at} episodes")
+                rows = reached[:1]
+            finals.append(float(rows[-1][metric]))
+            steps.add(float(rows[-1]["env_steps"]))
+    ups, digits = train_setting(folders[0], "updates_per_step"), 1 if metric == "eval/return" else 2
+    if at is None and min(steps) < train_setting(folders[0], "total_env_steps"):
+        print(f"warning: {folders[0]} stops before its budget")
+    k = (f"{min(steps) / 1000:.1f}-{max(steps) / 1000:.1f}k" if at is not None and len(steps) > 1
+         else "/".join(f"{x / 1000:.1f}k" for x in sorted(steps)))  # one value unless the seeds disagree
     return (f"{statistics.mean(finals):.{digits}f} ± {statistics.pstdev(finals):.{digits}f}",
             f"({k}, {'on-policy' if on_policy else f'{ups:g}/step'}, {len(finals)} s{', ' + note if note else ''})")
 
@@ -194,11 +222,12 @@ def table(folders: dict, link_base: str, with_commands: bool = True) -> str:
         page = os.path.join(DOCS, "results", PAGES[d])
         row, by_cmd = [f"[{d}]({os.path.relpath(page, link_base)}) ({'return' if d in RETURN else 'success'})"], {}
         for a in ALGOS:
-            f = folders.get((d, a))
-            if f:
-                value, note = cell(f, metric, NOTE.get((d, a), ""), a in ON_POLICY)
-                row.append(f"[{value}]({os.path.relpath(f, link_base)}) {note}")
-                frags = COMMANDS.get(os.path.relpath(f, DATA))
+            fs = folders.get((d, a))
+            if fs:
+                value, note = cell(fs, metric, NOTE.get((d, a), ""), a in ON_POLICY, READ_AT.get(d))
+                more = "".join(f" [+ seeds]({os.path.relpath(f, link_base)})" for f in fs[1:])
+                row.append(f"[{value}]({os.path.relpath(fs[0], link_base)}){more} {note}")
+                frags = [q for f in fs for q in COMMANDS.get(os.path.relpath(f, DATA), [])]
                 text = "command not recorded"
                 if frags:
                     text = " ".join(("" if q[0] in "(#" or q is frags[0] else "then ") + (q if "`" in q else f"`{q}`")
@@ -222,7 +251,9 @@ def table(folders: dict, link_base: str, with_commands: bool = True) -> str:
         cmds.append(f"- **{d}**: " + ("; ".join(f"{', '.join(v)}: {k}" for k, v in by_cmd.items()) or "no records"))
     return ("Final evaluation, mean ± std over seeds (success rate; mean return on LunarLander), "
             "then (env steps, updates per env step or on-policy, seeds), each linked to its records; PPO, ADV-On and DPFRL "
-            "ran at their own (on-policy) budgets. A cell without a record says why: not applicable, needs a GPU "
+            f"ran at their own (on-policy) budgets. The row \"{B1D_500}\" reads each seed at its first evaluation with "
+            f"{READ_AT[B1D_500]} episodes instead (500 trained, about 25 in the random warm-up): the reference's budget "
+            "there is 500 episodes, which take each algorithm its own env steps. A cell without a record says why: not applicable, needs a GPU "
             "or out of budget (with the wall time it would take on this 2-core CPU). Made by "
             "`python3 docs/data/paper_table.py` from them.\n\n" + "\n".join(lines) +
             ("\n\nThe commands that made the records:\n\n" + "\n".join(cmds) if with_commands else "") + "\n")
@@ -230,13 +261,14 @@ def table(folders: dict, link_base: str, with_commands: bool = True) -> str:
 
 def check_manifest(folders: dict) -> None:
     """Every record folder exists, and its domain's page links to it."""
-    for (d, a), f in folders.items():
-        if not os.path.isdir(f):
-            raise SystemExit(f"error: the record of {d} {a} is missing: {os.path.relpath(f, ROOT)}")
-        page = os.path.join(DOCS, "results", PAGES[d])
-        link = os.path.relpath(f, os.path.dirname(page))
-        if os.path.exists(page) and link not in open(page).read():
-            print(f"warning: docs/results/{PAGES[d]} does not link to {link}")
+    for (d, a), fs in folders.items():
+        for f in fs:
+            if not os.path.isdir(f):
+                raise SystemExit(f"error: the record of {d} {a} is missing: {os.path.relpath(f, ROOT)}")
+            page = os.path.join(DOCS, "results", PAGES[d])
+            link = os.path.relpath(f, os.path.dirname(page))
+            if os.path.exists(page) and link not in open(page).read():
+                print(f"warning: docs/results/{PAGES[d]} does not link to {link}")
 
 
 def replace_between_markers(path: str, text: str) -> None:
@@ -254,8 +286,9 @@ if __name__ == "__main__":
     ap = argparse.ArgumentParser()
     ap.add_argument("--add", nargs=3, action="append", default=[], metavar=("DOMAIN", "ALGO", "FOLDER"))
     args = ap.parse_args()
-    folders = {key: os.path.join(DATA, f) for key, f in MANIFEST.items()}
-    folders.update({(d, a): os.path.join(ROOT, f) for d, a, f in args.add})
+    folders = {key: [os.path.join(DATA, f) for f in ((f,) if isinstance(f, str) else f)]
+               for key, f in MANIFEST.items()}
+    folders.update({(d, a): [os.path.join(ROOT, f)] for d, a, f in args.add})
     check_manifest(folders)
     text = table(folders, DOCS)
     open(os.path.join(DATA, "paper_table.md"), "w").write(table(folders, DATA))
