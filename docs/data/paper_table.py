@@ -61,8 +61,9 @@ MANIFEST = {
     ("Car-Flag", "sac"): "car_flag_2026-12-16/reference/sac",
     **{("Car-Flag", a): f"car_flag_2026-12-16/compare/{a}" for a in ("dagger", "bc2sac", "bc_sac", "advisor", "td3")},
     **{("Bumps-1D", a): f"bumps_1d_2026-12-24/{a}" for a in B1D_REF},
-    **{(B1D_500, a): f"bumps_1d_2026-12-24/{a}" for a in ("cosil", "bc", "dagger", "advisor")},
-    **{(B1D_500, a): f"bumps_1d_2026-12-25/{a}" for a in B1D_500_RL},
+    (B1D_500, "cosil"): "bumps_1d_2026-12-25/eval_500/cosil",  # evaluations 500 env steps apart, read near the count
+    **{(B1D_500, a): f"bumps_1d_2026-12-24/{a}" for a in ("bc", "dagger", "advisor")},
+    **{(B1D_500, a): (f"bumps_1d_2026-12-25/{a}", f"bumps_1d_2026-12-25/seeds_2_3/{a}") for a in B1D_500_RL},
     ("Bumps-2D", "cosil"): "bumps_2d_2026-12-17/u1/cosil",
     ("Bumps-2D", "bc"): "bumps_2d_2026-12-17/bc",
     ("Bumps-2D", "sac"): "bumps_2d_2026-12-17/sac",
@@ -132,6 +133,9 @@ COMMANDS = {
     "bumps_1d_2026-12-25/sac": ["cosil compare bumps_1d --algos sac --seeds 2 --no-progress --set train.total_env_steps=30000 --set train.eval_every=1000 --out runs/b1d_500ep_rl"],
     "bumps_1d_2026-12-25/bc_sac": ["cosil compare bumps_1d --algos bc_sac --seeds 2 --no-progress --set train.total_env_steps=15000 --set train.eval_every=1000 --out runs/b1d_500ep_rl"],
     "bumps_1d_2026-12-25/bc2sac": ["cosil compare bumps_1d --algos bc2sac --seeds 2 --no-progress --set train.total_env_steps=20000 --set train.eval_every=1000 --out runs/b1d_500ep_rl"],
+    "bumps_1d_2026-12-25/eval_500/cosil": ["cosil compare bumps_1d --algos cosil --seeds 4 --no-progress --set train.total_env_steps=5500 --set train.eval_every=500 --out runs/b1d_500ep_e500"],
+    **{f"bumps_1d_2026-12-25/seeds_2_3/{a}": [f"cosil compare bumps_1d --algos {a} --seeds 2 --no-progress --set seed=2 --set train.total_env_steps={n} --set train.eval_every=1000 --out runs/b1d_500ep_s23"]
+       for a, n in (("sac", 20000), ("bc2sac", 20000), ("bc_sac", 15000))},
     "bumps_2d_2026-12-17/u1/cosil": ["cosil compare bumps_2d --algos cosil --seeds 4 --no-progress --set train.num_envs=4 --set train.updates_per_step=1.0 --set train.pack_buckets=2 --set train.eval_every=2500 --set train.total_env_steps=50000 --out runs/b2d_u1"],
     "bumps_2d_2026-12-17/bc": ["cosil compare bumps_2d --algos bc --seeds 4 --no-progress --set train.num_envs=4 --set train.updates_per_step=0.25 --set train.eval_every=5000 --set train.total_env_steps=50000 --out runs/compare_bumps_2d_bc"],
     **{f"bumps_2d_2026-12-24/{a}": ["cosil compare bumps_2d --algos ppo,dpfrl,adv_on --seeds 4 --no-progress --out runs/onpolicy_bumps_2d"]
