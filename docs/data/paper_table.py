@@ -231,11 +231,12 @@ def table(folders: dict, link_base: str, with_commands: bool = True) -> str:
                 value, note = cell(fs, metric, NOTE.get((d, a), ""), a in ON_POLICY, READ_AT.get(d))
                 more = "".join(f" [+ seeds]({os.path.relpath(f, link_base)})" for f in fs[1:])
                 row.append(f"[{value}]({os.path.relpath(fs[0], link_base)}){more} {note}")
-                frags = [q for f in fs for q in COMMANDS.get(os.path.relpath(f, DATA), [])]
+                per_folder = [COMMANDS.get(os.path.relpath(f, DATA), []) for f in fs]
+                frags = [q for qs in per_folder for q in qs]
                 text = "command not recorded"
-                if frags:
-                    text = " ".join(("" if q[0] in "(#" or q is frags[0] else "then ") + (q if "`" in q else f"`{q}`")
-                                    for q in frags)
+                if frags:  # a folder's commands in order ("then"); other seeds' folders after "and"
+                    text = " and ".join(" ".join(("" if q[0] in "(#" or q is qs[0] else "then ") + (q if "`" in q else f"`{q}`")
+                                                 for q in qs) for qs in per_folder if qs)
                     missing = [q for q in frags if q not in page_text(d)]
                     if missing:
                         text += f" (not found verbatim in docs/results/{PAGES[d]})"
