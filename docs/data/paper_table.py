@@ -88,7 +88,7 @@ MANIFEST = {
     **{("LunarLander-P", a): f"lunarlander_p_2026-12-25/{a}" for a in ("ppo", "dpfrl")},
 }
 # Why a cell has no run (a cell without a run and without a reason here is an error).
-HOURS_B2D = "out of budget (7.5 h each at 1/step)"
+HOURS_B2D = "not run yet (about 1.4 h per 2 seeds at 1/step)"  # measured: 93 s per 1k env steps, docs/results/bumps_2d.md
 HOURS_MEM = "out of budget (1.5 h each, 4 s)"
 HOURS_LLP = "out of budget (1 h each, 2 s)"
 WHY = {
@@ -258,7 +258,7 @@ def table(folders: dict, link_base: str, with_commands: bool = True) -> str:
             "then (env steps, updates per env step or on-policy, seeds), each linked to its records; PPO, ADV-On and DPFRL "
             f"ran at their own (on-policy) budgets. The row \"{B1D_500}\" reads each seed at its first evaluation with "
             f"{READ_AT[B1D_500]} episodes instead (500 trained, about 25 in the random warm-up): the reference's budget "
-            "there is 500 episodes, which take each algorithm its own env steps. A cell without a record says why: not applicable, needs a GPU "
+            "there is 500 episodes, which take each algorithm its own env steps. A cell without a record says why: not applicable, needs a GPU, not run yet "
             "or out of budget (with the wall time it would take on this 2-core CPU). Made by "
             "`python3 docs/data/paper_table.py` from them.\n\n" + "\n".join(lines) +
             ("\n\nThe commands that made the records:\n\n" + "\n".join(cmds) if with_commands else "") + "\n")
