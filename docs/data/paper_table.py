@@ -65,7 +65,7 @@ MANIFEST = {
     **{(B1D_500, a): f"bumps_1d_2026-12-24/{a}" for a in ("bc", "dagger", "advisor")},
     **{(B1D_500, a): (f"bumps_1d_2026-12-25/{a}", f"bumps_1d_2026-12-25/seeds_2_3/{a}") for a in B1D_500_RL},
     ("Bumps-2D", "cosil"): "bumps_2d_2026-12-17/u1/cosil",
-    ("Bumps-2D", "bc"): "bumps_2d_2026-12-17/bc",
+    ("Bumps-2D", "bc"): "bumps_2d_2026-12-25/u1_pair/bc",  # at COSIL's 1 update per env step, seeds 0-1
     ("Bumps-2D", "sac"): "bumps_2d_2026-12-17/sac",
     **{("Bumps-2D", a): f"bumps_2d_2026-12-24/{a}" for a in ON_POLICY_RUNS},
     **{("Minigrid-Memory", a): f"minigrid_memory_s7_2026-12-17/im2col/{a}" for a in ("cosil", "bc", "sac")},
@@ -137,6 +137,8 @@ COMMANDS = {
     **{f"bumps_1d_2026-12-25/seeds_2_3/{a}": [f"cosil compare bumps_1d --algos {a} --seeds 2 --no-progress --set seed=2 --set train.total_env_steps={n} --set train.eval_every=1000 --out runs/b1d_500ep_s23"]
        for a, n in (("sac", 20000), ("bc2sac", 20000), ("bc_sac", 15000))},
     "bumps_2d_2026-12-17/u1/cosil": ["cosil compare bumps_2d --algos cosil --seeds 4 --no-progress --set train.num_envs=4 --set train.updates_per_step=1.0 --set train.pack_buckets=2 --set train.eval_every=2500 --set train.total_env_steps=50000 --out runs/b2d_u1"],
+    **{f"bumps_2d_2026-12-25/u1_pair/{a}": ["cosil compare bumps_2d --algos bc,sac --seeds 2 --no-progress --set train.num_envs=4 --set train.updates_per_step=1.0 --set train.pack_buckets=2 --set train.eval_every=2500 --set train.total_env_steps=50000 --out runs/b2d_u1_pair"]
+       for a in ("bc", "sac")},
     "bumps_2d_2026-12-17/bc": ["cosil compare bumps_2d --algos bc --seeds 4 --no-progress --set train.num_envs=4 --set train.updates_per_step=0.25 --set train.eval_every=5000 --set train.total_env_steps=50000 --out runs/compare_bumps_2d_bc"],
     **{f"bumps_2d_2026-12-24/{a}": ["cosil compare bumps_2d --algos ppo,dpfrl,adv_on --seeds 4 --no-progress --out runs/onpolicy_bumps_2d"]
        for a in ON_POLICY_RUNS},
