@@ -65,8 +65,7 @@ MANIFEST = {
     **{(B1D_500, a): f"bumps_1d_2026-12-24/{a}" for a in ("bc", "dagger", "advisor")},
     **{(B1D_500, a): (f"bumps_1d_2026-12-25/{a}", f"bumps_1d_2026-12-25/seeds_2_3/{a}") for a in B1D_500_RL},
     ("Bumps-2D", "cosil"): "bumps_2d_2026-12-17/u1/cosil",
-    ("Bumps-2D", "bc"): "bumps_2d_2026-12-25/u1_pair/bc",  # at COSIL's 1 update per env step, seeds 0-1
-    ("Bumps-2D", "sac"): "bumps_2d_2026-12-17/sac",
+    **{("Bumps-2D", a): f"bumps_2d_2026-12-25/u1_pair/{a}" for a in ("bc", "sac")},  # COSIL's 1/step, seeds 0-1
     **{("Bumps-2D", a): f"bumps_2d_2026-12-24/{a}" for a in ON_POLICY_RUNS},
     **{("Minigrid-Memory", a): f"minigrid_memory_s7_2026-12-17/im2col/{a}" for a in ("cosil", "bc", "sac")},
     ("Minigrid-Crossing", "cosil"): "minigrid_crossing_2026-12-18/cross1_cosil",
@@ -88,11 +87,13 @@ MANIFEST = {
     **{("LunarLander-P", a): f"lunarlander_p_2026-12-25/{a}" for a in ("ppo", "dpfrl")},
 }
 # Why a cell has no run (a cell without a run and without a reason here is an error).
-HOURS_B2D = "not run yet (about 1.4 h per 2 seeds at 1/step)"  # measured: 93 s per 1k env steps, docs/results/bumps_2d.md
+# measured on Bumps-2D at 1/step, 2 seeds to 50.8k: SAC-discrete 80.5 min, BC 32.6 min (docs/results/bumps_2d.md)
+HOURS_B2D = "not run yet (about 1.4 h per 2 seeds at 1/step)"  # the algorithms with a critic, as SAC-discrete
 HOURS_MEM = "out of budget (1.5 h each, 4 s)"
 HOURS_LLP = "out of budget (1 h each, 2 s)"
 WHY = {
-    **{("Bumps-2D", a): HOURS_B2D for a in ("dagger", "bc2sac", "bc_sac", "advisor")},
+    **{("Bumps-2D", a): HOURS_B2D for a in ("bc2sac", "bc_sac", "advisor")},
+    ("Bumps-2D", "dagger"): "not run yet (about 35 min per 2 seeds at 1/step, as BC)",
     **{("Minigrid-Memory", a): HOURS_MEM for a in ("dagger", "bc2sac", "bc_sac", "advisor")},
     **{("LunarLander-P", a): HOURS_LLP for a in ("dagger", "td3")},
     ("LunarLander-V", "vrm"): "out of budget (1 h at 10k, 4 s)",
@@ -139,10 +140,8 @@ COMMANDS = {
     "bumps_2d_2026-12-17/u1/cosil": ["cosil compare bumps_2d --algos cosil --seeds 4 --no-progress --set train.num_envs=4 --set train.updates_per_step=1.0 --set train.pack_buckets=2 --set train.eval_every=2500 --set train.total_env_steps=50000 --out runs/b2d_u1"],
     **{f"bumps_2d_2026-12-25/u1_pair/{a}": ["cosil compare bumps_2d --algos bc,sac --seeds 2 --no-progress --set train.num_envs=4 --set train.updates_per_step=1.0 --set train.pack_buckets=2 --set train.eval_every=2500 --set train.total_env_steps=50000 --out runs/b2d_u1_pair"]
        for a in ("bc", "sac")},
-    "bumps_2d_2026-12-17/bc": ["cosil compare bumps_2d --algos bc --seeds 4 --no-progress --set train.num_envs=4 --set train.updates_per_step=0.25 --set train.eval_every=5000 --set train.total_env_steps=50000 --out runs/compare_bumps_2d_bc"],
     **{f"bumps_2d_2026-12-24/{a}": ["cosil compare bumps_2d --algos ppo,dpfrl,adv_on --seeds 4 --no-progress --out runs/onpolicy_bumps_2d"]
        for a in ON_POLICY_RUNS},
-    "bumps_2d_2026-12-17/sac": ["cosil compare bumps_2d --algos sac --seeds 4 --no-progress --set train.num_envs=4 --set train.updates_per_step=0.25 --set train.pack_buckets=2 --set train.eval_every=2500 --set train.total_env_steps=50000 --out runs/b2d_sac"],
     **{f"minigrid_memory_s7_2026-12-17/im2col/{a}": [C["mem"].format(a=a)] for a in ("cosil", "bc", "sac")},
     **{f"minigrid_crossing_2026-12-24/{a}": ["cosil compare minigrid_crossing --algos ppo,dpfrl,adv_on --seeds 4 --no-progress --out runs/onpolicy_minigrid_crossing"]
        for a in ON_POLICY_RUNS},
